@@ -1,0 +1,34 @@
+# The two commands of the README: `make run` and `make test`. Everything installs into .venv.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: install test test-unit test-envs smoke run bench bench-gpu clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[dev]"
+	touch $(STAMP)
+
+test: install
+	$(PY) -m pytest -q tests
+
+test-unit: install
+	$(PY) -m pytest -q tests -m "not slow"
+
+smoke: install
+	$(PY) -m pytest -q tests -m slow
+
+# The default experiment: SpeedAug vs No-Accel on the 2-D maze, CPU-sized.
+run: install
+	$(PY) experiments/maze_dppo.py --compare speedaug noaccel --out runs/maze
+
+bench: install
+	$(PY) benchmarks/cpu_fusion_flag.py
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache
