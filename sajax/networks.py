@@ -1,0 +1,135 @@
+"""Networks of the diffusion policy and the critic (flax linen: pure ``init`` / ``apply``).
+
+Shapes:
+    B   batch
+    H   action horizon (the U-Net's sequence axis, channels-last)
+    A   action dimension
+    Do  observation dimension
+    C   channels of a U-Net level
+
+Every denoiser maps (x_t (B, H, A), t (B,), obs (B, Do)) -> eps (B, H, A).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+
+def mish(x: jax.Array) -> jax.Array:
+    return x * jnp.tanh(jax.nn.softplus(x))
+
+
+class SinusoidalEmbedding(nn.Module):
+    dim: int
+
+    def __call__(self, t: jax.Array) -> jax.Array:
+        half = self.dim // 2
+        freqs = jnp.exp(-math.log(10000.0) * jnp.arange(half) / (half - 1))
+        angles = t.astype(jnp.float32)[:, None] * freqs[None, :]
+        return jnp.concatenate([jnp.sin(angles), jnp.cos(angles)], axis=-1)
+
+
+class TimeEmbedding(nn.Module):
+    """Sinusoidal embedding and a two-layer MLP: dims [16, 64, 16] in the paper."""
+
+    dims: Sequence[int] = (16, 64, 16)
+
+    @nn.compact
+    def __call__(self, t: jax.Array) -> jax.Array:
+        x = SinusoidalEmbedding(self.dims[0])(t)
+        x = mish(nn.Dense(self.dims[1])(x))
+        return nn.Dense(self.dims[2])(x)
+
+
+class ConvBlock(nn.Module):
+    """Conv1d -> GroupNorm -> Mish on (B, H, C)."""
+
+    features: int
+    kernel: int
+    groups: int
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        x = nn.Conv(self.features, (self.kernel,), padding="SAME")(x)
+        return mish(nn.GroupNorm(num_groups=self.groups)(x))
+
+
+class FiLMResidualBlock(nn.Module):
+    """Two conv blocks; the condition predicts a per-channel scale and bias after the first (FiLM)."""
+
+    features: int
+    kernel: int = 5
+    groups: int = 8
+
+    @nn.compact
+    def __call__(self, x: jax.Array, cond: jax.Array) -> jax.Array:
+        h = ConvBlock(self.features, self.kernel, self.groups)(x)
+        scale, bias = jnp.split(nn.Dense(2 * self.features)(mish(cond)), 2, axis=-1)
+        h = scale[:, None, :] * h + bias[:, None, :]
+        h = ConvBlock(self.features, self.kernel, self.groups)(h)
+        skip = x if x.shape[-1] == self.features else nn.Conv(self.features, (1,))(x)
+        return h + skip
+
+
+class ConditionalUnet1D(nn.Module):
+    """Diffusion Policy's 1-D U-Net: two FiLM residual blocks per down / mid / up level."""
+
+    action_dim: int
+    channels: Sequence[int] = (40, 80)
+    time_dims: Sequence[int] = (16, 64, 16)
+    kernel: int = 5
+    groups: int = 8
+
+    @nn.compact
+    def __call__(self, x: jax.Array, t: jax.Array, obs: jax.Array) -> jax.Array:
+        cond = jnp.concatenate([TimeEmbedding(self.time_dims)(t), obs], axis=-1)
+        block = lambda c: FiLMResidualBlock(c, self.kernel, self.groups)  # noqa: E731
+        skips = []
+        for level, c in enumerate(self.channels):
+            x = block(c)(block(c)(x, cond), cond)
+            skips.append(x)
+            if level < len(self.channels) - 1:
+                x = nn.Conv(c, (3,), strides=(2,), padding=((1, 1),))(x)
+        mid = self.channels[-1]
+        x = block(mid)(block(mid)(x, cond), cond)
+        for level, c in reversed(list(enumerate(self.channels[:-1]))):
+            if x.shape[1] != skips[level].shape[1]:
+                x = nn.ConvTranspose(x.shape[-1], (4,), strides=(2,), padding="SAME")(x)
+            x = jnp.concatenate([x, skips[level]], axis=-1)
+            x = block(c)(block(c)(x, cond), cond)
+        x = ConvBlock(self.channels[0], self.kernel, self.groups)(x)
+        return nn.Conv(self.action_dim, (1,))(x)
+
+
+class MLPDenoiser(nn.Module):
+    """A residual-free MLP on [flattened x_t, obs, time embedding]: cheap, for small tasks."""
+
+    action_dim: int
+    hidden: Sequence[int] = (256, 256, 256)
+    time_dims: Sequence[int] = (16, 64, 16)
+
+    @nn.compact
+    def __call__(self, x: jax.Array, t: jax.Array, obs: jax.Array) -> jax.Array:
+        batch, horizon, _ = x.shape
+        h = jnp.concatenate([x.reshape(batch, -1), obs, TimeEmbedding(self.time_dims)(t)], axis=-1)
+        for width in self.hidden:
+            h = mish(nn.Dense(width)(h))
+        return nn.Dense(horizon * self.action_dim)(h).reshape(batch, horizon, self.action_dim)
+
+
+class Critic(nn.Module):
+    """V(s): an MLP [256, 256, 256] with Mish, one scalar per observation."""
+
+    hidden: Sequence[int] = (256, 256, 256)
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        h = obs
+        for width in self.hidden:
+            h = mish(nn.Dense(width)(h))
+        return nn.Dense(1)(h)[..., 0]
