@@ -40,7 +40,8 @@ def time_step(steps: int, batch: int) -> dict:
     )
     step = jax.jit(jax.vmap(lambda d: mjx.step(model, d)))  # the model is closed over (SPEC §7)
     start = time.perf_counter()
-    data = jax.block_until_ready(step(data))
+    # Twice: make_data's weak-typed leaves come back strongly typed, and that second signature compiles too.
+    data = jax.block_until_ready(step(step(data)))
     compile_s = time.perf_counter() - start
     start = time.perf_counter()
     for _ in range(steps):
@@ -60,7 +61,7 @@ def main() -> None:
         return
     rows = {}
     for setting in ("on", "off"):
-        env = dict(os.environ, JAX_PLATFORMS="cpu", **{OPT_OUT_VARIABLE: "1"})
+        env = dict(os.environ, JAX_PLATFORMS="cpu", SAJAX_NO_COMPILE_CACHE="1", **{OPT_OUT_VARIABLE: "1"})
         env["XLA_FLAGS"] = CPU_FUSION_FLAG if setting == "on" else ""
         out = subprocess.run(
             [sys.executable, __file__, "--child", setting, "--steps", str(args.steps), "--batch", str(args.batch)],
