@@ -1,0 +1,94 @@
+"""What every environment shares: the State dataclass, the Env protocol, and chunked auto-reset stepping.
+
+Shapes:
+    Do  observation dimension;  A action dimension;  Ha actions executed per chunk
+    ... leading batch dimensions come from jax.vmap, never from the env itself
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+
+@struct.dataclass
+class State:
+    physics: Any  # the env's own simulator state (a maze position, an mjx.Data)
+    obs: jax.Array  # (Do,) float32
+    reward: jax.Array  # () float32, the reward of the last step
+    done: jax.Array  # () bool, terminated (success) at the last step
+    truncated: jax.Array  # () bool, hit the time limit at the last step
+    steps: jax.Array  # () int32, env steps in this episode
+    key: jax.Array  # the env's own key, split for each reset
+    metrics: dict[str, jax.Array]  # () float32 values, e.g. {"success": ...}
+
+
+class Env(Protocol):
+    observation_size: int
+    action_size: int
+    time_limit: int
+
+    def reset(self, key: jax.Array) -> State: ...
+
+    def step(self, state: State, action: jax.Array) -> State: ...
+
+
+def strongly_typed(tree: Any) -> Any:
+    """Strips weak types so that jitted steps see one signature and compile once (SPEC §7)."""
+    return jax.tree.map(lambda x: jax.lax.convert_element_type(x, jnp.asarray(x).dtype) if hasattr(x, "dtype") else x,
+                        tree)
+
+
+def finish_step(env: Env, state: State, physics: Any, obs: jax.Array, success: jax.Array) -> State:
+    """The common tail of every step: sparse reward, termination on success, time-limit truncation."""
+    steps = state.steps + 1
+    success = success & ~state.done
+    return state.replace(
+        physics=physics,
+        obs=obs,
+        reward=success.astype(jnp.float32),
+        done=success,
+        truncated=(steps >= env.time_limit) & ~success,
+        steps=steps,
+        metrics={**state.metrics, "success": success.astype(jnp.float32)},
+    )
+
+
+@struct.dataclass
+class ChunkOutcome:
+    """What one executed action chunk did to one env."""
+
+    reward: jax.Array  # () float32, summed over the executed steps
+    done: jax.Array  # () bool, the episode succeeded inside the chunk
+    truncated: jax.Array  # () bool, it ran out of time inside the chunk
+    final_obs: jax.Array  # (Do,) the observation before any auto-reset
+    env_steps: jax.Array  # () int32, actions actually executed (the rest are skipped after an episode end)
+    episode_length: jax.Array  # () int32, the finished episode's length (0 if it goes on)
+
+
+def step_chunk(env: Env, state: State, actions: jax.Array) -> tuple[State, ChunkOutcome]:
+    """Executes actions (Ha, A) in order, stops at the episode's end, then auto-resets.
+
+    A finished episode ignores the rest of the chunk, so no env step is counted after the end.
+    """
+
+    def one(carry, action):
+        state, reward, ended, executed = carry
+        stepped = env.step(state, action)
+        state = jax.tree.map(lambda old, new: jnp.where(ended, old, new), state, stepped)
+        reward = reward + jnp.where(ended, 0.0, stepped.reward)
+        executed = executed + jnp.where(ended, 0, 1).astype(jnp.int32)
+        return (state, reward, ended | state.done | state.truncated, executed), None
+
+    fresh = state.replace(done=jnp.zeros_like(state.done), truncated=jnp.zeros_like(state.truncated))
+    init = (fresh, jnp.float32(0.0), jnp.bool_(False), jnp.int32(0))
+    (final, reward, ended, executed), _ = jax.lax.scan(one, init, actions)
+    outcome = ChunkOutcome(reward=reward, done=final.done, truncated=final.truncated, final_obs=final.obs,
+                           env_steps=executed, episode_length=jnp.where(ended, final.steps, 0))
+    key, reset_key = jax.random.split(final.key)
+    restarted = env.reset(reset_key).replace(key=key)
+    next_state = jax.tree.map(lambda r, f: jnp.where(ended, r, f), restarted, final.replace(key=key))
+    return next_state, outcome

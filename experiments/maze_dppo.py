@@ -1,0 +1,33 @@
+"""SpeedAug vs No-Accel (and Accel) on the 2-D point maze: demos -> pre-training -> DPPO -> evaluation.
+
+    python experiments/maze_dppo.py                                  # SpeedAug vs No-Accel, 3 seeds each
+    python experiments/maze_dppo.py --method accel --v 2 --seeds 4
+    python experiments/maze_dppo.py --method speedaug --vmax 4 --out runs/maze_vmax4
+
+Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
+"""
+
+from __future__ import annotations
+
+import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
+from envs import maze
+from sajax import dppo, pipeline, pretrain
+from sajax.policy import PolicySpec
+
+TASK = pipeline.Task(
+    name="maze",
+    make_env=maze.Maze,
+    make_demos=lambda num, seed: maze.make_demos(num, seed),
+    obs_keys=("robot_pos",),
+    obs_splits=(2,),
+    # The paper's maze horizons (prediction 4, execution 2). An MLP denoiser keeps the CPU run short.
+    policy=PolicySpec(obs_dim=2, action_dim=2, horizon=4, exec_horizon=2, denoiser="mlp"),
+    # lr 1e-3 (paper: 1e-4) because the CPU budget allows only ~3k steps; 1e-4 left first actions 2x less precise.
+    pretrain=pretrain.PretrainConfig(steps=3000, lr=1e-3, lr_final=1e-4),
+    # The paper's maze iteration: 900 env steps (50 envs x 9 chunks x 2 actions), minibatch 450.
+    dppo=dppo.DPPOConfig(num_envs=50, steps_per_iter=9, minibatch_size=450, actor_lr=1e-4),
+    goals=((0.95, 1.5), (0.95, 2.0), (0.95, 2.5)),
+)
+
+if __name__ == "__main__":
+    pipeline.main(TASK)

@@ -1,0 +1,54 @@
+"""Evaluation: success rate, execution time and goal tracking over many parallel rollouts.
+
+Shapes:
+    E   evaluation episodes, run as E parallel envs, one episode each
+    T   chunk steps, enough to reach the env's time limit
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import jax
+import jax.numpy as jnp
+
+from envs.core import Env
+from sajax.policy import PolicySpec
+from sajax.rollout import Normalisers, collect
+
+
+def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, finetuned: Any, key: jax.Array,
+             num_episodes: int = 400, deterministic: bool = True) -> dict[str, jax.Array]:
+    """Success rate over ``num_episodes`` and execution time = mean length of the successful ones.
+
+    Each env's first episode counts; what auto-reset starts after it is ignored.
+    """
+    key_reset, key_roll = jax.random.split(key)
+    state = jax.vmap(env.reset)(jax.random.split(key_reset, num_episodes))
+    num_chunks = math.ceil(env.time_limit / policy.exec_horizon)
+    _, traj = collect(policy, env, norms, frozen, finetuned, state, key_roll, num_chunks, deterministic)
+    ended = traj.done | traj.truncated  # (T, E)
+    first = jnp.argmax(ended, axis=0)
+    columns = jnp.arange(num_episodes)
+    success = traj.done[first, columns] & ended.any(axis=0)
+    length = traj.episode_length[first, columns].astype(jnp.float32)
+    successes = success.sum()
+    return {
+        "success_rate": successes / num_episodes,
+        "execution_time": jnp.where(successes > 0, (length * success).sum() / jnp.maximum(successes, 1), jnp.nan),
+        "lengths": jnp.where(success, length, jnp.nan),
+    }
+
+
+def steps_to_goal(curve: Sequence[dict], success: float, speedup: float, reference_time: float) -> dict | None:
+    """The first evaluation point with success >= ``success`` and reference_time / time >= ``speedup``.
+
+    ``curve``: evaluation points with keys env_steps, failed_episodes, success_rate, execution_time.
+    Returns that point's {env_steps, failed_episodes}, or None (N/A) when the goal is never reached.
+    """
+    for point in curve:
+        time = point["execution_time"]
+        if point["success_rate"] >= success and time == time and reference_time / time >= speedup:
+            return {"env_steps": point["env_steps"], "failed_episodes": point["failed_episodes"]}
+    return None

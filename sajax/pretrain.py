@@ -1,0 +1,124 @@
+"""Tempo-enriched behaviour cloning: a DDPM policy on accel(chunk, v), v ~ U(v_lo, v_hi) per sample.
+
+Shapes:
+    B   batch (256);  H horizon;  A action dim;  Do obs dim;  S seeds (a vmapped axis)
+
+No-Accel is v_lo = v_hi = 1, Accel(v) is v_lo = v_hi = v, SpeedAug is (1, v_max). The tempo range is a
+pytree leaf of the state, so methods and seeds share one compiled program under ``jax.vmap``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from sajax import diffusion
+from sajax.data import ChunkDataset
+from sajax.policy import PolicySpec
+
+
+@dataclasses.dataclass(frozen=True)
+class PretrainConfig:
+    steps: int = 20_000  # gradient steps
+    batch_size: int = 256
+    lr: float = 1e-4
+    lr_final: float = 1e-5  # cosine decay from lr to lr_final
+    weight_decay: float = 1e-6
+    ema_decay: float = 0.995
+    steps_per_call: int = 500  # gradient steps per jitted call (the host logs between calls)
+
+    def __post_init__(self):
+        if self.steps < 1 or self.batch_size < 1 or self.steps_per_call < 1:
+            raise ValueError("steps, batch_size and steps_per_call must be positive")
+
+
+@struct.dataclass
+class PretrainState:
+    params: Any
+    ema_params: Any  # used for evaluation and as the DPPO initialisation
+    opt_state: Any
+    step: jax.Array
+    key: jax.Array
+    v_lo: jax.Array  # tempo range of this lane
+    v_hi: jax.Array
+
+
+def tempo_range(method: str, v_max: float = 3.0, v: float = 2.0) -> tuple[float, float]:
+    """The (v_lo, v_hi) of a pre-training method."""
+    if method == "noaccel":
+        return 1.0, 1.0
+    if method == "accel":
+        if v < 1.0:
+            raise ValueError(f"accel needs v >= 1, got {v}")
+        return v, v
+    if method == "speedaug":
+        if v_max < 1.0:
+            raise ValueError(f"speedaug needs v_max >= 1 (1 = no acceleration), got {v_max}")
+        return 1.0, v_max
+    raise ValueError(f"unknown method {method!r}: choose speedaug, noaccel or accel")
+
+
+def make_pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, v_hi_max: float
+                  ) -> tuple[Callable, Callable]:
+    """Returns pure ``init(key, v_lo, v_hi) -> PretrainState`` and ``run(state) -> (state, metrics)``.
+
+    ``run`` does ``cfg.steps_per_call`` gradient steps; ``v_hi_max`` bounds every lane's v_hi (it fixes
+    how many demo actions a chunk reads, a static shape).
+    """
+    schedule = policy.schedule
+    source_length = int(-(-policy.horizon * v_hi_max // 1))
+    optimiser = optax.adamw(optax.cosine_decay_schedule(cfg.lr, cfg.steps, alpha=cfg.lr_final / cfg.lr),
+                            weight_decay=cfg.weight_decay)
+
+    def init(key: jax.Array, v_lo: jax.Array, v_hi: jax.Array) -> PretrainState:
+        key_init, key = jax.random.split(key)
+        params = policy.init(key_init)
+        return PretrainState(params=params, ema_params=params, opt_state=optimiser.init(params),
+                             step=jnp.int32(0), key=key, v_lo=jnp.float32(v_lo), v_hi=jnp.float32(v_hi))
+
+    def loss_fn(params, obs, chunks, key):
+        return diffusion.eps_loss(policy.denoise, params, schedule, chunks, obs, key)
+
+    def update(state: PretrainState, _) -> tuple[PretrainState, dict[str, jax.Array]]:
+        key, key_batch, key_loss = jax.random.split(state.key, 3)
+        obs, chunks = dataset.sample(key_batch, cfg.batch_size, policy.horizon, source_length, state.v_lo, state.v_hi)
+        loss, grads = jax.value_and_grad(loss_fn)(state.params, obs, chunks, key_loss)
+        updates, opt_state = optimiser.update(grads, state.opt_state, state.params)
+        params = optax.apply_updates(state.params, updates)
+        decay = jnp.minimum(cfg.ema_decay, (1.0 + state.step) / (10.0 + state.step))  # short warm-up
+        ema = jax.tree.map(lambda e, p: decay * e + (1.0 - decay) * p, state.ema_params, params)
+        state = state.replace(params=params, ema_params=ema, opt_state=opt_state, step=state.step + 1, key=key)
+        return state, {"losses/eps": loss}
+
+    def run(state: PretrainState) -> tuple[PretrainState, dict[str, jax.Array]]:
+        state, metrics = jax.lax.scan(update, state, length=cfg.steps_per_call)
+        return state, jax.tree.map(jnp.mean, metrics)
+
+    return init, run
+
+
+def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, keys: jax.Array, v_lo: jax.Array,
+             v_hi: jax.Array, *, progress: bool = True, log: Callable[[dict], None] | None = None) -> PretrainState:
+    """Pre-trains one lane per key (S,) with its tempo range (S,), vmapped; returns the stacked states."""
+    from tqdm.auto import tqdm
+
+    init, run = make_pretrain(cfg, policy, dataset, float(jnp.max(v_hi)))
+    state = jax.jit(jax.vmap(init))(keys, v_lo, v_hi)
+    run = jax.jit(jax.vmap(run), donate_argnums=0)
+    calls = -(-cfg.steps // cfg.steps_per_call)
+    bar = tqdm(range(calls), desc=f"pre-train x{keys.shape[0]}", disable=not progress)
+    for call in bar:
+        start = time.perf_counter()
+        state, metrics = run(state)
+        loss = jax.device_get(metrics["losses/eps"])
+        bar.set_postfix(loss=f"{loss.mean():.4f}")
+        if log is not None:
+            log({"step": (call + 1) * cfg.steps_per_call, "losses/eps": loss.tolist(),
+                 "time/s": time.perf_counter() - start})
+    return state

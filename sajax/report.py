@@ -1,0 +1,118 @@
+"""Results on disk: per-seed JSON, a CSV log, learning curves with 95 % confidence bands, a markdown table.
+
+A curve is a list of evaluation points {iteration, env_steps, failed_episodes, success_rate, execution_time}.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from typing import Sequence
+
+import numpy as np
+
+from sajax.io import atomic_path, write_text
+
+
+def mean_ci(values: Sequence[float]) -> tuple[float, float]:
+    """Mean and half-width of the 95 % Student-t confidence interval (0 for a single seed); NaNs dropped."""
+    x = np.asarray([v for v in values if v == v], np.float64)
+    if len(x) == 0:
+        return math.nan, math.nan
+    if len(x) == 1:
+        return float(x[0]), 0.0
+    from scipy import stats
+
+    return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+
+
+def fmt(values: Sequence[float], digits: int = 2) -> str:
+    mean, half = mean_ci(values)
+    return "n/a" if mean != mean else f"{mean:.{digits}f} ± {half:.{digits}f}"
+
+
+class CsvLog:
+    """Appends rows to a CSV file, flushing each, so that a crash keeps what was logged."""
+
+    def __init__(self, path: str, fields: Sequence[str]):
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        new = not os.path.exists(path)
+        self._file = open(path, "a", newline="")
+        self._writer = csv.DictWriter(self._file, fieldnames=list(fields), extrasaction="ignore")
+        if new:
+            self._writer.writeheader()
+
+    def write(self, row: dict) -> None:
+        self._writer.writerow(row)
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> None:
+    """Success rate and execution time vs env steps: one line per method, 95 % CI band across seeds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for method, seeds in runs.items():
+        steps = np.asarray([p["env_steps"] for p in seeds[0]], np.float64)
+        for ax, key in zip(axes, ("success_rate", "execution_time")):
+            values = [[p[key] for p in curve] for curve in seeds]
+            stats = [mean_ci(column) for column in zip(*values)]
+            mean = np.asarray([s[0] for s in stats])
+            half = np.asarray([s[1] for s in stats])
+            (line,) = ax.plot(steps, mean, label=method)
+            ax.fill_between(steps, mean - half, mean + half, color=line.get_color(), alpha=0.2)
+    axes[0].set_ylabel("success rate")
+    axes[1].set_ylabel("execution time (env steps)")
+    for ax in axes:
+        ax.set_xlabel("fine-tuning env steps")
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    fig.suptitle(f"{title} (mean and 95 % CI over seeds)")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+
+
+def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
+    """The markdown summary: pre-trained and final success / execution time, then steps to each goal."""
+    lines = [f"# {results['task']}: " + ", ".join(results["methods"]), "",
+             f"Seeds: {results['seeds']}. Evaluation: {results['eval_episodes']} rollouts per point. "
+             f"Reference execution time (pre-trained No-Accel): {results['reference_time']:.2f} steps.", "",
+             "| method | pre-trained success | pre-trained time | final success | final time | env steps |",
+             "|---|---|---|---|---|---|"]
+    for method in results["methods"]:
+        seeds = results["runs"][method]
+        first = [s["curve"][0] for s in seeds]
+        last = [s["curve"][-1] for s in seeds]
+        lines.append(f"| {method} | {fmt([p['success_rate'] for p in first])} | "
+                     f"{fmt([p['execution_time'] for p in first], 1)} | {fmt([p['success_rate'] for p in last])} | "
+                     f"{fmt([p['execution_time'] for p in last], 1)} | {int(np.mean([p['env_steps'] for p in last]))} |")
+    if goals:
+        lines += ["", "Env steps (failed episodes) to first reach (success, speed-up), mean over seeds that reached it:",
+                  "", "| method | " + " | ".join(f"({s}, x{x})" for s, x in goals) + " |",
+                  "|---|" + "---|" * len(goals)]
+        for method in results["methods"]:
+            cells = []
+            for index in range(len(goals)):
+                hits = [s["goals"][index] for s in results["runs"][method]]
+                reached = [h for h in hits if h is not None]
+                if not reached:
+                    cells.append("N/A")
+                    continue
+                steps = np.mean([h["env_steps"] for h in reached])
+                failed = np.mean([h["failed_episodes"] for h in reached])
+                cells.append(f"{steps / 1e3:.1f}K ({failed:.0f}) [{len(reached)}/{len(hits)}]")
+            lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_summary(path: str, results: dict, goals: Sequence[tuple[float, float]]) -> None:
+    write_text(path, summary_table(results, goals))
