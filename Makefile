@@ -23,9 +23,10 @@ test-unit: install
 smoke: install
 	$(PY) -m pytest -q tests -m slow
 
-# The default experiment: SpeedAug vs No-Accel on the 2-D maze, CPU-sized.
+# The default experiment: SpeedAug vs No-Accel on the 2-D maze, CPU-sized (~15 min on 2 cores).
+RUN_OUT ?= runs/maze-$(shell date +%Y%m%d-%H%M%S)
 run: install
-	$(PY) experiments/maze_dppo.py --compare speedaug noaccel --out runs/maze
+	$(PY) experiments/maze_dppo.py --method speedaug noaccel --seeds 2 --iterations 50 --eval-every 10 --out $(RUN_OUT)
 
 bench: install
 	$(PY) benchmarks/cpu_fusion_flag.py

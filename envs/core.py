@@ -67,28 +67,47 @@ class ChunkOutcome:
     final_obs: jax.Array  # (Do,) the observation before any auto-reset
     env_steps: jax.Array  # () int32, actions actually executed (the rest are skipped after an episode end)
     episode_length: jax.Array  # () int32, the finished episode's length (0 if it goes on)
+    diverged: jax.Array  # () bool, the physics produced NaN / inf / out-of-bound values and the episode was cut
+
+
+PHYSICS_BOUND = 1e6  # any float of the physics or observation beyond this means the simulation blew up
+
+
+def healthy(state: State) -> jax.Array:
+    """Whether every float leaf of the physics and the observation is finite and within PHYSICS_BOUND."""
+    leaves = [x for x in jax.tree.leaves((state.physics, state.obs)) if jnp.issubdtype(x.dtype, jnp.floating)]
+    return jnp.all(jnp.stack([jnp.all(jnp.abs(x) < PHYSICS_BOUND) for x in leaves]))  # False for NaN too
+
+
+def _where(condition: jax.Array, a: Any, b: Any) -> Any:
+    return jax.tree.map(lambda x, y: jnp.where(condition, x, y), a, b)
 
 
 def step_chunk(env: Env, state: State, actions: jax.Array) -> tuple[State, ChunkOutcome]:
     """Executes actions (Ha, A) in order, stops at the episode's end, then auto-resets.
 
-    A finished episode ignores the rest of the chunk, so no env step is counted after the end.
+    A finished episode ignores the rest of the chunk, so no env step is counted after the end. A step
+    whose physics turns NaN / inf or leaves PHYSICS_BOUND is discarded: the episode is cut at the last finite state as if by the
+    time limit (so the learner bootstraps from a finite state and never sees the broken one), then reset.
     """
 
     def one(carry, action):
-        state, reward, ended, executed = carry
+        state, reward, ended, diverged, executed = carry
         stepped = env.step(state, action)
-        state = jax.tree.map(lambda old, new: jnp.where(ended, old, new), state, stepped)
-        reward = reward + jnp.where(ended, 0.0, stepped.reward)
+        broken = ~healthy(stepped)
+        stepped = _where(broken, state.replace(truncated=jnp.ones_like(state.truncated)), stepped)
+        state = _where(ended, state, stepped)
+        reward = reward + jnp.where(ended | broken, 0.0, stepped.reward)
         executed = executed + jnp.where(ended, 0, 1).astype(jnp.int32)
-        return (state, reward, ended | state.done | state.truncated, executed), None
+        diverged = diverged | (broken & ~ended)
+        return (state, reward, ended | state.done | state.truncated, diverged, executed), None
 
     fresh = state.replace(done=jnp.zeros_like(state.done), truncated=jnp.zeros_like(state.truncated))
-    init = (fresh, jnp.float32(0.0), jnp.bool_(False), jnp.int32(0))
-    (final, reward, ended, executed), _ = jax.lax.scan(one, init, actions)
+    init = (fresh, jnp.float32(0.0), jnp.bool_(False), jnp.bool_(False), jnp.int32(0))
+    (final, reward, ended, diverged, executed), _ = jax.lax.scan(one, init, actions)
     outcome = ChunkOutcome(reward=reward, done=final.done, truncated=final.truncated, final_obs=final.obs,
-                           env_steps=executed, episode_length=jnp.where(ended, final.steps, 0))
+                           env_steps=executed, episode_length=jnp.where(ended, final.steps, 0), diverged=diverged)
     key, reset_key = jax.random.split(final.key)
     restarted = env.reset(reset_key).replace(key=key)
-    next_state = jax.tree.map(lambda r, f: jnp.where(ended, r, f), restarted, final.replace(key=key))
+    next_state = _where(ended, restarted, final.replace(key=key))
     return next_state, outcome

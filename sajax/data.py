@@ -22,11 +22,12 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from sajax.accel import accel
+from sajax.errors import InputError
 from sajax.io import atomic_path
+from sajax.tempo import accel
 
 
-class DemoFileError(ValueError):
+class DemoFileError(InputError):
     """A demo file that cannot be used, with the reason in one line."""
 
 
@@ -34,7 +35,7 @@ def save_demos(path: str, demos: Sequence[dict[str, np.ndarray]], obs_keys: Sequ
                obs_splits: Sequence[int], env_meta: dict | None = None) -> None:
     """Writes demos {"obs": (T, Do), "actions": (T, A)} with obs split into named keys; atomic."""
     if sum(obs_splits) != demos[0]["obs"].shape[-1]:
-        raise ValueError(f"obs_splits {list(obs_splits)} do not add up to obs dim {demos[0]['obs'].shape[-1]}")
+        raise InputError(f"obs_splits {list(obs_splits)} do not add up to obs dim {demos[0]['obs'].shape[-1]}")
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         data = f.create_group("data")
         data.attrs["total"] = sum(len(d["actions"]) for d in demos)

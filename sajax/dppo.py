@@ -22,6 +22,7 @@ from flax import struct
 
 from envs.core import Env, State
 from sajax import diffusion, losses
+from sajax.errors import InputError
 from sajax.networks import Critic
 from sajax.policy import PolicySpec
 from sajax.rollout import Normalisers, Transition, collect
@@ -47,7 +48,7 @@ class DPPOConfig:
     def minibatches(self, finetuned_steps: int) -> int:
         pairs = self.num_envs * self.steps_per_iter * finetuned_steps
         if pairs < self.minibatch_size:
-            raise ValueError(f"minibatch_size {self.minibatch_size} exceeds the {pairs} (chunk, denoising step) "
+            raise InputError(f"minibatch_size {self.minibatch_size} exceeds the {pairs} (chunk, denoising step) "
                              f"pairs of an iteration (num_envs * steps_per_iter * finetuned_steps)")
         return pairs // self.minibatch_size
 
@@ -62,7 +63,8 @@ class FinetuneState:
     iteration: jax.Array
     env_steps: jax.Array  # counters since fine-tuning began
     episodes: jax.Array
-    failed_episodes: jax.Array
+    failed_episodes: jax.Array  # episodes that ended without success (time limit or diverged physics)
+    diverged_chunks: jax.Array  # chunks cut by NaN / inf physics
 
 
 def make_finetune(cfg: DPPOConfig, policy: PolicySpec, env: Env, norms: Normalisers
@@ -85,7 +87,8 @@ def make_finetune(cfg: DPPOConfig, policy: PolicySpec, env: Env, norms: Normalis
         env_state = jax.vmap(env.reset)(jax.random.split(key_env, cfg.num_envs))
         zero = jnp.int32(0)
         return FinetuneState(frozen=pretrained, params=params, opt_state=optimiser.init(params), env_state=env_state,
-                             key=key, iteration=zero, env_steps=zero, episodes=zero, failed_episodes=zero)
+                             key=key, iteration=zero, env_steps=zero, episodes=zero, failed_episodes=zero,
+                             diverged_chunks=zero)
 
     def advantages(params, traj: Transition, last_obs: jax.Array):
         value = lambda obs: critic.apply(params["critic"], obs)  # noqa: E731
@@ -125,7 +128,8 @@ def make_finetune(cfg: DPPOConfig, policy: PolicySpec, env: Env, norms: Normalis
         state = state.replace(params=params, opt_state=opt_state, env_state=env_state, key=key,
                               iteration=state.iteration + 1, env_steps=state.env_steps + new_steps,
                               episodes=state.episodes + ended.sum(),
-                              failed_episodes=state.failed_episodes + traj.truncated.sum())
+                              failed_episodes=state.failed_episodes + traj.truncated.sum(),
+                              diverged_chunks=state.diverged_chunks + traj.diverged.sum())
         metrics = jax.tree.map(jnp.mean, metrics)
         metrics.update({
             "train/episodes": ended.sum(),
@@ -133,6 +137,7 @@ def make_finetune(cfg: DPPOConfig, policy: PolicySpec, env: Env, norms: Normalis
             "train/episode_length": (traj.episode_length * traj.done).sum() / jnp.maximum(successes, 1),
             "train/env_steps": state.env_steps,
             "train/failed_episodes": state.failed_episodes,
+            "train/diverged_chunks": state.diverged_chunks,
             "train/updates_per_env_step": num_minibatches * cfg.epochs / jnp.maximum(new_steps, 1),
             "train/chunk_reward": traj.reward.mean(),
         })

@@ -12,6 +12,7 @@ writes results between them.
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import time
 from typing import Callable, Literal, Sequence
@@ -22,6 +23,8 @@ import numpy as np
 
 from envs.core import Env
 from sajax import data, dppo, evaluate, pretrain, report
+from sajax.checkpoint import Checkpointer
+from sajax.errors import InputError
 from sajax.io import write_json
 from sajax.policy import PolicySpec
 from sajax.rollout import Normalisers
@@ -69,13 +72,17 @@ class Args:
     demos: int = 100
     """demonstrations to generate when the demo file is missing"""
     demo_file: str | None = None
-    """robomimic-layout HDF5 file (default runs/demos/<task>.hdf5, generated when missing)"""
+    """your robomimic-layout HDF5 file; by default runs/demos/<task>.hdf5, generated when missing"""
     out: str = "runs/experiment"
     """output directory: results.json, log.csv, curves.png, summary.md, config.json"""
     progress: bool = True
     """progress bars"""
+    resume: str | None = None
+    """continue the run in this directory from its latest checkpoint, with its saved settings
+    (only --iterations, --eval-every and --no-progress may change)"""
 
-    def __post_init__(self):
+    def validate(self) -> None:
+        """Raises InputError on values no run can use (called by ``run``, so the CLI reports one line)."""
         checks = [(self.vmax >= 1.0, f"--vmax must be >= 1 (1 = no acceleration), got {self.vmax}"),
                   (self.v >= 1.0, f"--v must be >= 1, got {self.v}"),
                   (self.seeds >= 1, f"--seeds must be >= 1, got {self.seeds}"),
@@ -84,7 +91,7 @@ class Args:
                   (len(set(self.method)) == len(self.method) and self.method, "--method: give each method once")]
         for ok, message in checks:
             if not ok:
-                raise ValueError(message)
+                raise InputError(message)
 
 
 def load_or_make_demos(task: Task, args: Args) -> list:
@@ -101,12 +108,22 @@ def load_or_make_demos(task: Task, args: Args) -> list:
     return demos
 
 
-def _lane(tree, index: int):
-    return jax.tree.map(lambda x: x[index], tree)
+LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",
+              "execution_time", "train/success_rate", "train/episode_length", "losses/pg", "losses/v",
+              "diag/approx_kl", "diag/clipfrac", "diag/explained_variance", "train/updates_per_env_step")
 
 
-def run(task: Task, args: Args) -> dict:
-    """Runs every (method, seed) lane of ``args`` and writes the outputs under ``args.out``."""
+def run(task: Task, args: Args, resume: bool = False) -> dict:
+    """Runs every (method, seed) lane of ``args`` and writes the outputs under ``args.out``.
+
+    Checkpoints go to ``args.out/checkpoints``: pre-training after every jitted call, fine-tuning at every
+    evaluation point. ``resume`` continues from the latest of them (the CLI's ``--resume DIR``).
+    """
+    args.validate()
+    checkpoints = os.path.join(args.out, "checkpoints")
+    if os.path.isdir(checkpoints) and os.listdir(checkpoints) and not resume:
+        raise InputError(f"{args.out} holds checkpoints of an earlier run: continue it with --resume {args.out} "
+                              "or choose another --out")
     os.makedirs(args.out, exist_ok=True)
     pre_cfg = dataclasses.replace(task.pretrain, steps=args.pretrain_steps or task.pretrain.steps)
     ft_cfg = dataclasses.replace(task.dppo, num_envs=args.num_envs or task.dppo.num_envs)
@@ -124,53 +141,66 @@ def run(task: Task, args: Args) -> dict:
     lanes = [(m, s) for m in args.method for s in range(args.seeds)]
     tempos = np.asarray([pretrain.tempo_range(m, args.vmax, args.v) for m, _ in lanes], np.float32)
     keys = jax.vmap(jax.random.key)(jnp.asarray([s for _, s in lanes]))
+    finetune_ckpt = Checkpointer(os.path.join(checkpoints, "finetune"))
     timings = {}
 
-    start = time.perf_counter()
-    pre = pretrain.pretrain(pre_cfg, policy, dataset, jax.vmap(lambda k: jax.random.fold_in(k, 0))(keys),
-                            jnp.asarray(tempos[:, 0]), jnp.asarray(tempos[:, 1]), progress=args.progress)
-    timings["pretrain_s"] = time.perf_counter() - start
-    pretrained = pre.ema_params
-
+    init, iterate = dppo.make_finetune(ft_cfg, policy, env, norms)
+    init = jax.jit(jax.vmap(init))
+    ft_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
     eval_fn = jax.jit(jax.vmap(lambda frozen, actor, key: evaluate.evaluate(
         policy, env, norms, frozen, actor, key, args.eval_episodes)))
-    init, iterate = dppo.make_finetune(ft_cfg, policy, env, norms)
-    state = jax.jit(jax.vmap(init))(jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys), pretrained)
-    iterate = jax.jit(jax.vmap(iterate), donate_argnums=0)
-
     curves: list[list[dict]] = [[] for _ in lanes]
-    log = report.CsvLog(os.path.join(args.out, "log.csv"),
-                        ["method", "seed", "iteration", "env_steps", "failed_episodes", "success_rate",
-                         "execution_time", "train/success_rate", "train/episode_length", "losses/pg", "losses/v",
-                         "diag/approx_kl", "diag/clipfrac", "diag/explained_variance", "train/updates_per_env_step"])
+    rows: list[dict] = []
+    if finetune_ckpt.latest_step() is None:
+        start = time.perf_counter()
+        pre, timings["pretrain_log"] = pretrain.pretrain(
+            pre_cfg, policy, dataset, jax.vmap(lambda k: jax.random.fold_in(k, 0))(keys), jnp.asarray(tempos[:, 0]),
+            jnp.asarray(tempos[:, 1]), progress=args.progress,
+            checkpointer=Checkpointer(os.path.join(checkpoints, "pretrain")))
+        timings["pretrain_s"] = time.perf_counter() - start
+        state = init(ft_keys, pre.ema_params)
+        first = 1
+    else:  # resume: the fine-tuning state holds the frozen pre-trained params; the normalisers come saved
+        like = {"finetune": init(ft_keys, jax.jit(jax.vmap(policy.init))(keys)), "normalisers": norms}
+        done, saved, meta = finetune_ckpt.restore(like)
+        state, curves, rows, timings, first = saved["finetune"], meta["curves"], meta["rows"], meta["timings"], done + 1
+        if not all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(saved["normalisers"]), jax.tree.leaves(norms))):
+            raise data.DemoFileError("the demo file changed since this run started (its normalisers differ); "
+                                     "restore the original file to resume")
 
     def record(iteration: int, metrics: dict | None):
         key = jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(keys)
         result = jax.device_get(eval_fn(state.frozen, state.params["actor"], key))
-        steps, failed = jax.device_get((state.env_steps, state.failed_episodes))
+        steps, failed, diverged = jax.device_get((state.env_steps, state.failed_episodes, state.diverged_chunks))
         for i, (method, seed) in enumerate(lanes):
             point = {"iteration": iteration, "env_steps": int(steps[i]), "failed_episodes": int(failed[i]),
-                     "success_rate": float(result["success_rate"][i]),
+                     "diverged_chunks": int(diverged[i]), "success_rate": float(result["success_rate"][i]),
                      "execution_time": float(result["execution_time"][i])}
             curves[i].append(point)
-            extra = {k: float(v[i]) for k, v in (metrics or {}).items()}
-            log.write({"method": method, "seed": seed, **point, **extra})
+            rows.append({"method": method, "seed": seed, **point,
+                         **{k: float(v[i]) for k, v in (metrics or {}).items()}})
+        report.write_csv(os.path.join(args.out, "log.csv"), rows, LOG_FIELDS)
+        finetune_ckpt.save(iteration, {"finetune": state, "normalisers": norms},
+                           {"curves": curves, "rows": rows, "timings": timings})
         return result
 
     from tqdm.auto import tqdm
 
-    record(0, None)
-    bar = tqdm(range(1, args.iterations + 1), desc=f"DPPO x{len(lanes)}", disable=not args.progress)
+    if first == 1:
+        record(0, None)
+    iterate = jax.jit(jax.vmap(iterate), donate_argnums=0)
+    bar = tqdm(range(first, args.iterations + 1), desc=f"DPPO x{len(lanes)}", disable=not args.progress,
+               initial=first - 1, total=args.iterations)
     start = time.perf_counter()
     for iteration in bar:
         state, metrics = iterate(state)
         if iteration % args.eval_every == 0 or iteration == args.iterations:
             result = record(iteration, jax.device_get(metrics))
-            bar.set_postfix({m: f"{float(np.mean(result['success_rate'][[i for i, l in enumerate(lanes) if l[0] == m]])):.2f}"
+            bar.set_postfix({m: f"{np.mean([result['success_rate'][i] for i, lane in enumerate(lanes) if lane[0] == m]):.2f}"
                              for m in args.method})
     jax.block_until_ready(state)
-    timings["finetune_s"] = time.perf_counter() - start
-    log.close()
+    timings["finetune_s"] = timings.get("finetune_s", 0.0) + time.perf_counter() - start
+    finetune_ckpt.close()
 
     runs = {m: [] for m in args.method}
     reference = _reference_time(lanes, curves)
@@ -180,7 +210,7 @@ def run(task: Task, args: Args) -> dict:
                              "final": curve[-1], "pretrained": curve[0]})
     results = {"task": task.name, "methods": list(args.method), "seeds": args.seeds, "eval_episodes": args.eval_episodes,
                "reference_time": reference, "goals": [list(g) for g in task.goals], "runs": runs,
-               "timings": timings, "device": str(jax.devices()[0])}
+               "timings": {k: v for k, v in timings.items() if k.endswith("_s")}, "device": str(jax.devices()[0])}
     write_json(os.path.join(args.out, "results.json"), results)
     report.plot_curves(os.path.join(args.out, "curves.png"), {m: [r["curve"] for r in runs[m]] for m in runs},
                        task.name)
@@ -195,12 +225,30 @@ def _reference_time(lanes: Sequence[tuple[str, int]], curves: list[list[dict]]) 
     return float(np.mean(times)) if times else float("nan")
 
 
+def resumed_args(args: Args) -> Args:
+    """The saved ``Args`` of the run in ``args.resume``, with the loop lengths and progress of ``args``."""
+    path = os.path.join(args.resume, "config.json")
+    if not os.path.exists(path):
+        raise InputError(f"--resume {args.resume}: no config.json there (not a sajax run directory)")
+    with open(path) as f:
+        saved = json.load(f)["args"]
+    saved.update(out=args.resume, resume=None, iterations=args.iterations, eval_every=args.eval_every,
+                 progress=args.progress, method=tuple(saved["method"]))
+    return Args(**saved)
+
+
 def main(task: Task, argv: Sequence[str] | None = None) -> dict:
     """The command line of an experiment file: parses ``Args`` with tyro and runs the task."""
     import tyro
 
-    args = tyro.cli(Args, args=argv, description=f"SpeedAug / DPPO on {task.name}")
-    results = run(task, args)
+    try:
+        args = tyro.cli(Args, args=argv, description=f"SpeedAug / DPPO on {task.name}")
+        resume = bool(args.resume)
+        if resume:
+            args = resumed_args(args)
+        results = run(task, args, resume=resume)
+    except InputError as err:  # bad input: one line, no traceback
+        raise SystemExit(f"error: {err}") from None
     print(open(os.path.join(args.out, "summary.md")).read())
     print(f"outputs in {args.out}: results.json log.csv curves.png summary.md config.json")
     return results

@@ -4,9 +4,10 @@ XLA's CPU fusion emitters make vmapped MJX steps several hundred times slower on
 jax issue 33761, mujoco issue 2957). XLA reads ``XLA_FLAGS`` once, when the first backend starts,
 so the flag is appended at import time of ``sajax`` / ``envs``, before anything touches a device.
 
-The flag only configures XLA's CPU compiler, so it is harmless where a GPU is the default backend;
-it is skipped when ``JAX_PLATFORMS`` excludes the CPU, when the user already chose a value for it,
-and when ``SAJAX_KEEP_XLA_FLAGS=1`` asks us to leave ``XLA_FLAGS`` alone.
+It is skipped where the CPU is not the platform (``JAX_PLATFORMS`` excludes it, or a GPU / TPU plugin
+of jax is installed and ``JAX_PLATFORMS`` does not ask for the CPU), where the installed jaxlib does
+not know the flag (XLA aborts on unknown flags; jaxlib 0.11 dropped it), when the user already chose a
+value for it, and when ``SAJAX_KEEP_XLA_FLAGS=1`` asks us to leave ``XLA_FLAGS`` alone.
 """
 
 from __future__ import annotations
@@ -17,6 +18,24 @@ import warnings
 
 CPU_FUSION_FLAG = "--xla_cpu_use_fusion_emitters=false"
 OPT_OUT_VARIABLE = "SAJAX_KEEP_XLA_FLAGS"
+LAST_JAXLIB_WITH_FLAG = (0, 10)  # measured: 0.10.2 takes the flag, 0.11.2 aborts on it
+
+
+def _accelerator_plugin_installed() -> bool:
+    from importlib import metadata
+
+    names = (d.metadata["Name"] or "" for d in metadata.distributions())
+    return any(n.lower().replace("_", "-").startswith(("jax-cuda", "jax-rocm", "libtpu")) for n in names)
+
+
+def _jaxlib_knows_flag() -> bool:
+    from importlib import metadata
+
+    try:
+        version = tuple(int(part) for part in metadata.version("jaxlib").split(".")[:2])
+    except (metadata.PackageNotFoundError, ValueError):
+        return False
+    return version <= LAST_JAXLIB_WITH_FLAG
 
 
 def _backends_started() -> bool:
@@ -32,8 +51,10 @@ def apply_cpu_fusion_fix() -> bool:
     flags = os.environ.get("XLA_FLAGS", "")
     if os.environ.get(OPT_OUT_VARIABLE, "0") not in ("", "0"):
         return CPU_FUSION_FLAG in flags
-    platforms = os.environ.get("JAX_PLATFORMS", "").lower()
-    if platforms and "cpu" not in platforms.split(","):
+    platforms = [p for p in os.environ.get("JAX_PLATFORMS", "").lower().split(",") if p]
+    if (platforms and "cpu" not in platforms) or (not platforms and _accelerator_plugin_installed()):
+        return False
+    if not _jaxlib_knows_flag():
         return False
     if "--xla_cpu_use_fusion_emitters" in flags:  # the user's explicit choice wins
         return CPU_FUSION_FLAG in flags

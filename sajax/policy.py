@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from sajax import diffusion, networks
+from sajax.errors import InputError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,13 +35,13 @@ class PolicySpec:
 
     def __post_init__(self):
         if not 1 <= self.exec_horizon <= self.horizon:
-            raise ValueError(f"exec_horizon must be in [1, horizon={self.horizon}], got {self.exec_horizon}")
+            raise InputError(f"exec_horizon must be in [1, horizon={self.horizon}], got {self.exec_horizon}")
         if not 1 <= self.finetuned_steps <= self.denoising_steps:
-            raise ValueError(f"finetuned_steps must be in [1, {self.denoising_steps}], got {self.finetuned_steps}")
+            raise InputError(f"finetuned_steps must be in [1, {self.denoising_steps}], got {self.finetuned_steps}")
         if self.denoiser not in ("unet", "mlp"):
-            raise ValueError(f"denoiser must be 'unet' or 'mlp', got {self.denoiser!r}")
+            raise InputError(f"denoiser must be 'unet' or 'mlp', got {self.denoiser!r}")
         if self.denoiser == "unet" and self.horizon % 2 ** (len(self.channels) - 1):
-            raise ValueError(f"the U-Net halves the horizon {len(self.channels) - 1} times: horizon {self.horizon} "
+            raise InputError(f"the U-Net halves the horizon {len(self.channels) - 1} times: horizon {self.horizon} "
                              "must be divisible by that")
 
     @property

@@ -19,7 +19,9 @@ import optax
 from flax import struct
 
 from sajax import diffusion
+from sajax.checkpoint import Checkpointer
 from sajax.data import ChunkDataset
+from sajax.errors import InputError
 from sajax.policy import PolicySpec
 
 
@@ -35,7 +37,7 @@ class PretrainConfig:
 
     def __post_init__(self):
         if self.steps < 1 or self.batch_size < 1 or self.steps_per_call < 1:
-            raise ValueError("steps, batch_size and steps_per_call must be positive")
+            raise InputError("steps, batch_size and steps_per_call must be positive")
 
 
 @struct.dataclass
@@ -55,13 +57,13 @@ def tempo_range(method: str, v_max: float = 3.0, v: float = 2.0) -> tuple[float,
         return 1.0, 1.0
     if method == "accel":
         if v < 1.0:
-            raise ValueError(f"accel needs v >= 1, got {v}")
+            raise InputError(f"accel needs v >= 1, got {v}")
         return v, v
     if method == "speedaug":
         if v_max < 1.0:
-            raise ValueError(f"speedaug needs v_max >= 1 (1 = no acceleration), got {v_max}")
+            raise InputError(f"speedaug needs v_max >= 1 (1 = no acceleration), got {v_max}")
         return 1.0, v_max
-    raise ValueError(f"unknown method {method!r}: choose speedaug, noaccel or accel")
+    raise InputError(f"unknown method {method!r}: choose speedaug, noaccel or accel")
 
 
 def make_pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, v_hi_max: float
@@ -104,21 +106,30 @@ def make_pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset
 
 
 def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, keys: jax.Array, v_lo: jax.Array,
-             v_hi: jax.Array, *, progress: bool = True, log: Callable[[dict], None] | None = None) -> PretrainState:
-    """Pre-trains one lane per key (S,) with its tempo range (S,), vmapped; returns the stacked states."""
+             v_hi: jax.Array, *, progress: bool = True, checkpointer: Checkpointer | None = None
+             ) -> tuple[PretrainState, list[dict]]:
+    """Pre-trains one lane per key (S,) with its tempo range (S,), vmapped; returns the stacked states and a log.
+
+    With a ``checkpointer`` the state is saved after every jitted call and a run resumes from the latest one.
+    """
     from tqdm.auto import tqdm
 
     init, run = make_pretrain(cfg, policy, dataset, float(jnp.max(v_hi)))
     state = jax.jit(jax.vmap(init))(keys, v_lo, v_hi)
+    done, log = 0, []
+    if checkpointer is not None and checkpointer.latest_step() is not None:
+        done, state, meta = checkpointer.restore(state)
+        log = meta["log"]
     run = jax.jit(jax.vmap(run), donate_argnums=0)
     calls = -(-cfg.steps // cfg.steps_per_call)
-    bar = tqdm(range(calls), desc=f"pre-train x{keys.shape[0]}", disable=not progress)
+    bar = tqdm(range(done, calls), desc=f"pre-train x{keys.shape[0]}", disable=not progress, initial=done, total=calls)
     for call in bar:
         start = time.perf_counter()
         state, metrics = run(state)
         loss = jax.device_get(metrics["losses/eps"])
         bar.set_postfix(loss=f"{loss.mean():.4f}")
-        if log is not None:
-            log({"step": (call + 1) * cfg.steps_per_call, "losses/eps": loss.tolist(),
-                 "time/s": time.perf_counter() - start})
-    return state
+        log.append({"step": (call + 1) * cfg.steps_per_call, "losses/eps": loss.tolist(),
+                    "time_s": time.perf_counter() - start})
+        if checkpointer is not None:
+            checkpointer.save(call + 1, state, {"log": log})
+    return state, log

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 from typing import Sequence
 
 import numpy as np
@@ -32,23 +31,12 @@ def fmt(values: Sequence[float], digits: int = 2) -> str:
     return "n/a" if mean != mean else f"{mean:.{digits}f} ± {half:.{digits}f}"
 
 
-class CsvLog:
-    """Appends rows to a CSV file, flushing each, so that a crash keeps what was logged."""
-
-    def __init__(self, path: str, fields: Sequence[str]):
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        new = not os.path.exists(path)
-        self._file = open(path, "a", newline="")
-        self._writer = csv.DictWriter(self._file, fieldnames=list(fields), extrasaction="ignore")
-        if new:
-            self._writer.writeheader()
-
-    def write(self, row: dict) -> None:
-        self._writer.writerow(row)
-        self._file.flush()
-
-    def close(self) -> None:
-        self._file.close()
+def write_csv(path: str, rows: Sequence[dict], fields: Sequence[str]) -> None:
+    """Rewrites the whole log atomically: a crash leaves the previous complete file."""
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(fields), extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> None:
@@ -69,6 +57,7 @@ def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> Non
             (line,) = ax.plot(steps, mean, label=method)
             ax.fill_between(steps, mean - half, mean + half, color=line.get_color(), alpha=0.2)
     axes[0].set_ylabel("success rate")
+    axes[0].set_ylim(-0.02, 1.02)
     axes[1].set_ylabel("execution time (env steps)")
     for ax in axes:
         ax.set_xlabel("fine-tuning env steps")

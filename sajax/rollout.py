@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 from flax import struct
 
 from envs.core import Env, State, step_chunk
@@ -30,6 +29,7 @@ class Transition:
     final_obs: jax.Array  # (Do,) normalised observation at the chunk's end, before an auto-reset
     env_steps: jax.Array  # () int32 actions executed
     episode_length: jax.Array  # () int32 length of an episode that ended here, else 0
+    diverged: jax.Array  # () bool, the physics broke (NaN / inf) and the episode was cut
 
 
 @struct.dataclass
@@ -47,7 +47,8 @@ def act_and_step(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, 
     env_state, outcome = jax.vmap(lambda s, a: step_chunk(env, s, a))(env_state, actions)
     return env_state, Transition(obs=obs, chain=chain, reward=outcome.reward, done=outcome.done,
                                  truncated=outcome.truncated, final_obs=norms.obs.normalise(outcome.final_obs),
-                                 env_steps=outcome.env_steps, episode_length=outcome.episode_length)
+                                 env_steps=outcome.env_steps, episode_length=outcome.episode_length,
+                                 diverged=outcome.diverged)
 
 
 def collect(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, finetuned: Any, env_state: State,

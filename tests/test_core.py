@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import sajax  # noqa: F401  (applies the CPU XLA fix first)
-from sajax import accel, diffusion, losses, networks
+from sajax import diffusion, losses, networks, tempo
 
 # ---------------------------------------------------------------- references (plain NumPy, float64)
 
@@ -54,29 +54,29 @@ def ref_gae(rewards, values, dones, truncs, last_value, final_values, gamma, lam
 @pytest.mark.parametrize("v", [1.0, 2.0, 3.0, 1.5, 2.37])
 def test_accel_matches_reference(v):
     chunk = np.random.default_rng(0).normal(size=(40, 3))
-    np.testing.assert_allclose(accel.accel(jnp.asarray(chunk, jnp.float32), v, 16), ref_accel(chunk, v, 16), atol=1e-5)
+    np.testing.assert_allclose(tempo.accel(jnp.asarray(chunk, jnp.float32), v, 16), ref_accel(chunk, v, 16), atol=1e-5)
 
 
 def test_accel_clamps_at_the_end_of_the_demo():
     chunk = np.arange(10.0)[:, None] * np.ones((1, 2))
-    out = np.asarray(accel.accel(jnp.asarray(chunk, jnp.float32), 3.0, 6))
+    out = np.asarray(tempo.accel(jnp.asarray(chunk, jnp.float32), 3.0, 6))
     np.testing.assert_allclose(out[:, 0], [2, 5, 8, 9, 9, 9])
 
 
 def test_accel_batched_per_sample_tempo():
     rng = np.random.default_rng(1)
     chunks, tempos = rng.normal(size=(5, 24, 2)), rng.uniform(1, 3, size=5)
-    got = accel.accel(jnp.asarray(chunks, jnp.float32), jnp.asarray(tempos, jnp.float32), 8)
+    got = tempo.accel(jnp.asarray(chunks, jnp.float32), jnp.asarray(tempos, jnp.float32), 8)
     want = np.stack([ref_accel(c, v, 8) for c, v in zip(chunks, tempos)])
     np.testing.assert_allclose(got, want, atol=1e-5)
-    assert jax.vmap(lambda c, v: accel.accel(c, v, 8))(jnp.asarray(chunks), jnp.asarray(tempos)).shape == (5, 8, 2)
+    assert jax.vmap(lambda c, v: tempo.accel(c, v, 8))(jnp.asarray(chunks), jnp.asarray(tempos)).shape == (5, 8, 2)
 
 
 def test_sample_tempo_range_and_validation():
-    v = accel.sample_tempo(jax.random.key(0), (1000,), 3.0)
+    v = tempo.sample_tempo(jax.random.key(0), (1000,), 3.0)
     assert float(v.min()) >= 1.0 and float(v.max()) <= 3.0 and 1.9 < float(v.mean()) < 2.1
     with pytest.raises(ValueError, match="v_max must be >= 1"):
-        accel.sample_tempo(jax.random.key(0), (2,), 0.5)
+        tempo.sample_tempo(jax.random.key(0), (2,), 0.5)
 
 
 # ---------------------------------------------------------------- diffusion
@@ -271,7 +271,7 @@ def test_jitted_functions_compile_once():
     @jax.jit
     @chex.assert_max_traces(n=1)
     def f(chunk, v):
-        return accel.accel(chunk, v, 8)
+        return tempo.accel(chunk, v, 8)
 
     @jax.jit
     @chex.assert_max_traces(n=1)

@@ -14,6 +14,8 @@ import math
 import jax
 import jax.numpy as jnp
 
+from sajax.errors import InputError
+
 
 def _accel_one(chunk: jax.Array, v: jax.Array, horizon: int) -> jax.Array:
     """(T, A), () -> (H, A): out[i] = chunk[(i + 1) v - 1], linearly interpolated."""
@@ -34,7 +36,7 @@ def accel(chunk: jax.Array, v: jax.Array | float, horizon: int) -> jax.Array:
     """
     chunk = jnp.asarray(chunk)
     if chunk.ndim < 2:
-        raise ValueError(f"accel: chunk must be (..., T, A), got shape {chunk.shape}")
+        raise InputError(f"accel: chunk must be (..., T, A), got shape {chunk.shape}")
     v = jnp.asarray(v, dtype=chunk.dtype)
     one = jnp.vectorize(_accel_one, signature="(t,a),()->(h,a)", excluded={2})
     return one(chunk, v, horizon)
@@ -43,7 +45,7 @@ def accel(chunk: jax.Array, v: jax.Array | float, horizon: int) -> jax.Array:
 def sample_tempo(key: jax.Array, shape: tuple[int, ...], v_max: float) -> jax.Array:
     """Tempos v ~ U(1, v_max), one per sample; v_max = 1 gives the demonstrations' own speed."""
     if isinstance(v_max, (int, float)) and not v_max >= 1.0:  # traced v_max (vmapped sweeps) passes
-        raise ValueError(f"v_max must be >= 1 (1 = no acceleration), got {v_max}")
+        raise InputError(f"v_max must be >= 1 (1 = no acceleration), got {v_max}")
     return jax.random.uniform(key, shape, minval=1.0, maxval=v_max)
 
 

@@ -1,0 +1,169 @@
+"""Resumable runs, the physics divergence guard, determinism."""
+
+import dataclasses
+import json
+import os
+import shutil
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import sajax  # noqa: F401
+from envs import core, maze
+from sajax import data, dppo, pipeline, pretrain
+from sajax.checkpoint import Checkpointer
+from sajax.errors import InputError
+from sajax.policy import PolicySpec
+from sajax.rollout import Normalisers
+
+SPEC = PolicySpec(obs_dim=2, action_dim=2, horizon=4, exec_horizon=2, denoiser="mlp", mlp_hidden=(32, 32))
+
+
+class BreaksPastX(maze.Maze):
+    """A maze whose physics turns NaN once the robot passes x = 1: an injected divergence."""
+
+    def step(self, state, action):
+        stepped = super().step(state, action)
+        broken = stepped.physics[0] > 1.0
+        return stepped.replace(physics=jnp.where(broken, jnp.nan, stepped.physics),
+                               obs=jnp.where(broken, jnp.nan, stepped.obs))
+
+
+def at(env, x, y):
+    p = jnp.asarray([x, y], jnp.float32)
+    return env.reset(jax.random.key(0)).replace(physics=p, obs=p)
+
+
+def test_nan_physics_is_cut_and_reset_not_passed_on():
+    env = BreaksPastX()
+    state, outcome = jax.jit(lambda s, a: core.step_chunk(env, s, a))(at(env, 0.8, 0.5),
+                                                                       jnp.asarray([[0.9, 0.5], [1.2, 0.5]]))
+    assert bool(outcome.diverged) and bool(outcome.truncated) and not bool(outcome.done)
+    np.testing.assert_allclose(outcome.final_obs, [0.9, 0.5])  # the last finite state
+    assert float(outcome.reward) == 0.0 and int(state.steps) == 0  # reset
+    assert np.isfinite(np.asarray(state.obs)).all()
+
+
+def test_diverged_envs_are_counted_and_the_update_stays_finite():
+    env = BreaksPastX()
+    demos = maze.make_demos(3, progress=False)
+    ds = data.ChunkDataset.from_demos(demos)
+    cfg = dppo.DPPOConfig(num_envs=8, steps_per_iter=4, minibatch_size=64, epochs=1)
+    init, iterate = dppo.make_finetune(cfg, SPEC, env, Normalisers(ds.obs_norm, ds.action_norm))
+    state = init(jax.random.key(0), SPEC.init(jax.random.key(1)))
+    step = jax.jit(iterate)
+    for _ in range(3):
+        state, metrics = step(state)
+    assert all(np.isfinite(float(v)) for v in metrics.values())
+    assert np.isfinite(np.asarray(jax.tree.leaves(state.params)[0])).all()
+    # untrained policies wander; force a divergence to be sure the counter moves
+    forced = state.env_state.replace(physics=state.env_state.physics.at[:, 0].set(0.99),
+                                     obs=state.env_state.obs.at[:, 0].set(0.99))
+    state, _ = step(state.replace(env_state=forced))
+    assert int(state.diverged_chunks) > 0
+
+
+def test_pretraining_resumes_bitwise(tmp_path):
+    ds = data.ChunkDataset.from_demos(maze.make_demos(3, progress=False))
+    cfg = pretrain.PretrainConfig(steps=40, steps_per_call=20, batch_size=16)
+    keys, lo, hi = jax.random.split(jax.random.key(0), 2), jnp.ones(2), jnp.asarray([1.0, 3.0])
+    full, _ = pretrain.pretrain(cfg, SPEC, ds, keys, lo, hi, progress=False,
+                                checkpointer=Checkpointer(str(tmp_path / "a")))
+    # a crash after the first call: keep only that checkpoint, then resume
+    shutil.copytree(tmp_path / "a" / "1", tmp_path / "b" / "1")  # checkpoints are numbered by jitted call
+    resumed, log = pretrain.pretrain(cfg, SPEC, ds, keys, lo, hi, progress=False,
+                                     checkpointer=Checkpointer(str(tmp_path / "b")))
+    assert [row["step"] for row in log] == [20, 40]
+    for a, b in zip(jax.tree.leaves(full.ema_params), jax.tree.leaves(resumed.ema_params)):
+        np.testing.assert_array_equal(a, b)
+
+
+def load_task():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("maze_dppo", os.path.join(os.path.dirname(__file__), "..",
+                                                                              "experiments", "maze_dppo.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return dataclasses.replace(module.TASK, policy=SPEC,
+                               pretrain=pretrain.PretrainConfig(steps=100, steps_per_call=50, batch_size=32),
+                               dppo=dppo.DPPOConfig(num_envs=8, steps_per_iter=4, minibatch_size=64, epochs=2))
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("resume")
+    cwd = os.getcwd()
+    os.chdir(root)
+    try:
+        task = load_task()
+        args = lambda out, iters: pipeline.Args(method=("speedaug", "noaccel"), seeds=1, iterations=iters,  # noqa: E731
+                                                eval_every=2, eval_episodes=16, demos=4, out=str(root / out),
+                                                progress=False)
+        whole = pipeline.run(task, args("whole", 4))
+        again = pipeline.run(task, args("again", 4))
+        pipeline.run(task, args("split", 2))  # as if killed after its iteration-2 checkpoint
+        resumed = pipeline.run(task, pipeline.resumed_args(dataclasses.replace(args("x", 4), resume=str(root / "split"))),
+                               resume=True)
+    finally:
+        os.chdir(cwd)
+    return root, whole, again, resumed
+
+
+def curves(results):
+    return {m: [r["curve"] for r in runs] for m, runs in results["runs"].items()}
+
+
+@pytest.mark.slow
+def test_same_seed_same_results(runs):
+    _, whole, again, _ = runs
+    assert curves(whole) == curves(again)
+
+
+@pytest.mark.slow
+def test_interrupted_and_resumed_run_matches_the_uninterrupted_one(runs):
+    root, whole, _, resumed = runs
+    assert curves(resumed) == curves(whole)
+    assert open(root / "split" / "log.csv").read() == open(root / "whole" / "log.csv").read()
+
+
+@pytest.mark.slow
+def test_a_used_output_directory_is_not_overwritten(runs):
+    root = runs[0]
+    with pytest.raises(InputError, match="--resume"):
+        pipeline.run(load_task(), pipeline.Args(seeds=1, iterations=2, out=str(root / "whole"), progress=False))
+
+
+def test_cli_reports_bad_input_in_one_line(tmp_path):
+    with pytest.raises(SystemExit) as exit_info:
+        pipeline.main(load_task(), ["--vmax", "0.5", "--out", str(tmp_path / "x")])
+    message = str(exit_info.value.code)
+    assert message.startswith("error: --vmax must be >= 1") and "\n" not in message
+
+
+def test_resume_of_a_non_run_directory_is_refused(tmp_path):
+    with pytest.raises(SystemExit, match="not a sajax run directory"):
+        pipeline.main(load_task(), ["--resume", str(tmp_path)])
+
+
+def test_demo_dimensions_must_match_the_env(tmp_path):
+    path = str(tmp_path / "wrong.hdf5")
+    demos = [{"obs": np.zeros((4, 3), np.float32), "actions": np.zeros((4, 2), np.float32)}]
+    data.save_demos(path, demos, ("robot_pos",), (3,))
+    args = pipeline.Args(demo_file=path, out=str(tmp_path / "out"), progress=False)
+    with pytest.raises(data.DemoFileError, match="obs dim 3 .* env has 2"):
+        pipeline.load_or_make_demos(load_task(), args)
+
+
+def test_a_crash_while_writing_keeps_the_previous_file(tmp_path):
+    from sajax import io
+
+    path = str(tmp_path / "results.json")
+    io.write_json(path, {"complete": True})
+    with pytest.raises(RuntimeError), io.atomic_path(path) as tmp:
+        open(tmp, "w").write('{"half": ')
+        raise RuntimeError("killed mid-write")
+    assert json.load(open(path)) == {"complete": True}
+    assert os.listdir(tmp_path) == ["results.json"]  # no temporary file left behind
