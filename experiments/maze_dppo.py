@@ -1,7 +1,8 @@
-"""SpeedAug vs No-Accel (and Accel) on the 2-D point maze: demos -> pre-training -> DPPO -> evaluation.
+"""SpeedAug vs No-Accel (and Accel, DemoSpeedup, SpeedTuning) on the 2-D point maze: demos -> pre-training -> DPPO -> evaluation.
 
     python experiments/maze_dppo.py                                  # SpeedAug vs No-Accel, 3 seeds each
     python experiments/maze_dppo.py --method accel --v 2 --seeds 4
+    python experiments/maze_dppo.py --method speedaug noaccel accel demospeedup speedtuning --v 3
     python experiments/maze_dppo.py --method speedaug --vmax 4 --out runs/maze_vmax4
 
 Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
@@ -12,6 +13,8 @@ from __future__ import annotations
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
 from envs import maze
 from sajax import dppo, pipeline, pretrain
+from sajax.baselines.demospeedup import DemoSpeedupConfig
+from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.policy import PolicySpec
 
 TASK = pipeline.Task(
@@ -27,6 +30,10 @@ TASK = pipeline.Task(
     # The paper's maze iteration: 900 env steps (50 envs x 9 chunks x 2 actions), minibatch 450.
     dppo=dppo.DPPOConfig(num_envs=50, steps_per_iter=9, minibatch_size=450, actor_lr=1e-4),
     goals=((0.95, 1.5), (0.95, 2.0), (0.95, 2.5)),
+    demospeedup=DemoSpeedupConfig(min_cluster_size=3),  # the paper's maze setting
+    # SpeedTuning: prediction horizon 6 (paper), 1-step backup (paper: Maze), 900 env steps per iteration.
+    speedtuning=SpeedTuningConfig(num_envs=50, steps_per_iter=9, backup_steps=1, decay_iters=100),
+    speedtuning_horizon=6,
 )
 
 if __name__ == "__main__":

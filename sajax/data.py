@@ -142,9 +142,15 @@ class ChunkDataset:
         return self.actions[index]
 
     def sample(self, key: jax.Array, batch_size: int, horizon: int, source_length: int, v_lo: jax.Array,
-               v_hi: jax.Array) -> tuple[jax.Array, jax.Array]:
-        """A batch of (obs (B, Do), accelerated chunks (B, H, A)) with tempo v ~ U(v_lo, v_hi) per sample."""
+               v_hi: jax.Array, row_tempo: jax.Array | None = None) -> tuple[jax.Array, jax.Array]:
+        """A batch of (obs (B, Do), accelerated chunks (B, H, A)).
+
+        Tempo per sample: v ~ U(v_lo, v_hi), times ``row_tempo[row]`` (N,) when given (per-frame tempos).
+        ``source_length`` must cover H times the largest tempo.
+        """
         key_rows, key_v = jax.random.split(key)
         rows = jax.random.randint(key_rows, (batch_size,), 0, self.size)
         tempo = jax.random.uniform(key_v, (batch_size,), minval=v_lo, maxval=v_hi)
+        if row_tempo is not None:
+            tempo = tempo * row_tempo[rows]
         return self.obs[rows], accel(self.source_chunks(rows, source_length), tempo, horizon)

@@ -15,11 +15,12 @@ import jax.numpy as jnp
 
 from envs.core import Env
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers, collect
+from sajax.rollout import Normalisers, TempoFn, collect
 
 
 def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, finetuned: Any, key: jax.Array,
-             num_episodes: int = 400, deterministic: bool = True) -> dict[str, jax.Array]:
+             num_episodes: int = 400, deterministic: bool = True, tempo_fn: TempoFn | None = None
+             ) -> dict[str, jax.Array]:
     """Success rate over ``num_episodes`` and execution time = mean length of the successful ones.
 
     Each env's first episode counts; what auto-reset starts after it is ignored.
@@ -27,7 +28,7 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
     key_reset, key_roll = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(key_reset, num_episodes))
     num_chunks = math.ceil(env.time_limit / policy.exec_horizon)
-    _, traj = collect(policy, env, norms, frozen, finetuned, state, key_roll, num_chunks, deterministic)
+    _, traj = collect(policy, env, norms, frozen, finetuned, state, key_roll, num_chunks, deterministic, tempo_fn)
     ended = traj.done | traj.truncated  # (T, E)
     first = jnp.argmax(ended, axis=0)
     columns = jnp.arange(num_episodes)

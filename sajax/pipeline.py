@@ -15,21 +15,24 @@ import dataclasses
 import json
 import os
 import time
-from typing import Callable, Literal, Sequence
+from typing import Any, Callable, Literal, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from envs.core import Env
-from sajax import data, dppo, evaluate, pretrain, report
+from sajax import data, dppo, evaluate, pretrain, report, sharding
+from sajax.baselines import speedtuning
+from sajax.baselines.demospeedup import DemoSpeedupConfig, frame_tempos
+from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
 from sajax.io import write_json
 from sajax.policy import PolicySpec
 from sajax.rollout import Normalisers
 
-Method = Literal["speedaug", "noaccel", "accel"]
+Method = Literal["speedaug", "noaccel", "accel", "demospeedup", "speedtuning"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,6 +46,9 @@ class Task:
     pretrain: pretrain.PretrainConfig
     dppo: dppo.DPPOConfig
     goals: tuple[tuple[float, float], ...] = ()  # (success, speed-up) goals for the steps-to-goal table
+    demospeedup: DemoSpeedupConfig = DemoSpeedupConfig()
+    speedtuning: SpeedTuningConfig = SpeedTuningConfig()
+    speedtuning_horizon: int = 32  # SpeedTuning's prediction horizon (paper: 6 for the maze, 32 otherwise)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,7 +56,8 @@ class Args:
     """Command-line arguments shared by every experiment file (defaults come from the task)."""
 
     method: tuple[Method, ...] = ("speedaug", "noaccel")
-    """methods to run side by side (vmapped): speedaug, noaccel, accel"""
+    """methods to run (vmapped side by side; speedtuning after the others): speedaug, noaccel, accel, demospeedup,
+    speedtuning"""
     vmax: float = 3.0
     """SpeedAug's maximum tempo: v ~ U(1, vmax)"""
     v: float = 2.0
@@ -77,6 +84,10 @@ class Args:
     """output directory: results.json, log.csv, curves.png, summary.md, config.json"""
     progress: bool = True
     """progress bars"""
+    devices: int | None = None
+    """devices to spread lanes and envs over (all visible devices by default)"""
+    seed_shards: int = 1
+    """how many of those devices split the lanes (the rest split the envs of each lane)"""
     resume: str | None = None
     """continue the run in this directory from its latest checkpoint, with its saved settings
     (only --iterations, --eval-every and --no-progress may change)"""
@@ -110,7 +121,8 @@ def load_or_make_demos(task: Task, args: Args) -> list:
 
 LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",
               "execution_time", "train/success_rate", "train/episode_length", "losses/pg", "losses/v",
-              "diag/approx_kl", "diag/clipfrac", "diag/explained_variance", "train/updates_per_env_step")
+              "diag/approx_kl", "diag/clipfrac", "diag/explained_variance", "train/updates_per_env_step",
+              "losses/q", "train/epsilon", "train/mean_tempo")
 
 
 def run(task: Task, args: Args, resume: bool = False) -> dict:
@@ -132,75 +144,30 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     write_json(os.path.join(args.out, "config.json"), {"task": task.name, "args": dataclasses.asdict(args),
                                                        "policy": dataclasses.asdict(policy),
                                                        "pretrain": dataclasses.asdict(pre_cfg),
-                                                       "dppo": dataclasses.asdict(ft_cfg), "device": str(jax.devices()[0])})
+                                                       "dppo": dataclasses.asdict(ft_cfg),
+                                                       "demospeedup": dataclasses.asdict(task.demospeedup),
+                                                       "speedtuning": dataclasses.asdict(task.speedtuning),
+                                                       "speedtuning_horizon": task.speedtuning_horizon,
+                                                       "device": str(jax.devices()[0])})
     demos = load_or_make_demos(task, args)
     dataset = data.ChunkDataset.from_demos(demos)
     norms = Normalisers(obs=dataset.obs_norm, action=dataset.action_norm)
     env = task.make_env()
 
-    lanes = [(m, s) for m in args.method for s in range(args.seeds)]
-    tempos = np.asarray([pretrain.tempo_range(m, args.vmax, args.v) for m, _ in lanes], np.float32)
-    keys = jax.vmap(jax.random.key)(jnp.asarray([s for _, s in lanes]))
-    finetune_ckpt = Checkpointer(os.path.join(checkpoints, "finetune"))
-    timings = {}
-
-    init, iterate = dppo.make_finetune(ft_cfg, policy, env, norms)
-    init = jax.jit(jax.vmap(init))
-    ft_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
-    eval_fn = jax.jit(jax.vmap(lambda frozen, actor, key: evaluate.evaluate(
-        policy, env, norms, frozen, actor, key, args.eval_episodes)))
-    curves: list[list[dict]] = [[] for _ in lanes]
-    rows: list[dict] = []
-    if finetune_ckpt.latest_step() is None:
-        start = time.perf_counter()
-        pre, timings["pretrain_log"] = pretrain.pretrain(
-            pre_cfg, policy, dataset, jax.vmap(lambda k: jax.random.fold_in(k, 0))(keys), jnp.asarray(tempos[:, 0]),
-            jnp.asarray(tempos[:, 1]), progress=args.progress,
-            checkpointer=Checkpointer(os.path.join(checkpoints, "pretrain")))
-        timings["pretrain_s"] = time.perf_counter() - start
-        state = init(ft_keys, pre.ema_params)
-        first = 1
-    else:  # resume: the fine-tuning state holds the frozen pre-trained params; the normalisers come saved
-        like = {"finetune": init(ft_keys, jax.jit(jax.vmap(policy.init))(keys)), "normalisers": norms}
-        done, saved, meta = finetune_ckpt.restore(like)
-        state, curves, rows, timings, first = saved["finetune"], meta["curves"], meta["rows"], meta["timings"], done + 1
-        if not all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(saved["normalisers"]), jax.tree.leaves(norms))):
-            raise data.DemoFileError("the demo file changed since this run started (its normalisers differ); "
-                                     "restore the original file to resume")
-
-    def record(iteration: int, metrics: dict | None):
-        key = jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(keys)
-        result = jax.device_get(eval_fn(state.frozen, state.params["actor"], key))
-        steps, failed, diverged = jax.device_get((state.env_steps, state.failed_episodes, state.diverged_chunks))
-        for i, (method, seed) in enumerate(lanes):
-            point = {"iteration": iteration, "env_steps": int(steps[i]), "failed_episodes": int(failed[i]),
-                     "diverged_chunks": int(diverged[i]), "success_rate": float(result["success_rate"][i]),
-                     "execution_time": float(result["execution_time"][i])}
-            curves[i].append(point)
-            rows.append({"method": method, "seed": seed, **point,
-                         **{k: float(v[i]) for k, v in (metrics or {}).items()}})
-        report.write_csv(os.path.join(args.out, "log.csv"), rows, LOG_FIELDS)
-        finetune_ckpt.save(iteration, {"finetune": state, "normalisers": norms},
-                           {"curves": curves, "rows": rows, "timings": timings})
-        return result
-
-    from tqdm.auto import tqdm
-
-    if first == 1:
-        record(0, None)
-    iterate = jax.jit(jax.vmap(iterate), donate_argnums=0)
-    bar = tqdm(range(first, args.iterations + 1), desc=f"DPPO x{len(lanes)}", disable=not args.progress,
-               initial=first - 1, total=args.iterations)
-    start = time.perf_counter()
-    for iteration in bar:
-        state, metrics = iterate(state)
-        if iteration % args.eval_every == 0 or iteration == args.iterations:
-            result = record(iteration, jax.device_get(metrics))
-            bar.set_postfix({m: f"{np.mean([result['success_rate'][i] for i, lane in enumerate(lanes) if lane[0] == m]):.2f}"
-                             for m in args.method})
-    jax.block_until_ready(state)
-    timings["finetune_s"] = timings.get("finetune_s", 0.0) + time.perf_counter() - start
-    finetune_ckpt.close()
+    mesh = sharding.make_mesh(args.devices, args.seed_shards)
+    ctx = _Context(task, args, policy, env, norms, dataset, demos, pre_cfg, checkpoints, mesh)
+    phases = []
+    dppo_methods = [m for m in args.method if m != "speedtuning"]
+    if dppo_methods:
+        phases.append(_dppo_phase(ctx, [(m, s) for m in dppo_methods for s in range(args.seeds)], ft_cfg))
+    if "speedtuning" in args.method:
+        phases.append(_speedtuning_phase(ctx, [("speedtuning", s) for s in range(args.seeds)]))
+    lanes, curves, timings = [], [], {}
+    for phase in phases:
+        phase_curves, phase_timings = _fine_tune(ctx, phase)
+        lanes += phase.lanes
+        curves += phase_curves
+        timings.update({f"{phase.name}/{k}": v for k, v in phase_timings.items()})
 
     runs = {m: [] for m in args.method}
     reference = _reference_time(lanes, curves)
@@ -210,12 +177,183 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
                              "final": curve[-1], "pretrained": curve[0]})
     results = {"task": task.name, "methods": list(args.method), "seeds": args.seeds, "eval_episodes": args.eval_episodes,
                "reference_time": reference, "goals": [list(g) for g in task.goals], "runs": runs,
+               "demospeedup": timings.get("dppo/demospeedup", {}),
                "timings": {k: v for k, v in timings.items() if k.endswith("_s")}, "device": str(jax.devices()[0])}
     write_json(os.path.join(args.out, "results.json"), results)
     report.plot_curves(os.path.join(args.out, "curves.png"), {m: [r["curve"] for r in runs[m]] for m in runs},
                        task.name)
     report.write_summary(os.path.join(args.out, "summary.md"), results, task.goals)
     return results
+
+
+@dataclasses.dataclass(frozen=True)
+class _Context:
+    task: Task
+    args: Args
+    policy: PolicySpec
+    env: Env
+    norms: Normalisers
+    dataset: data.ChunkDataset
+    demos: list
+    pre_cfg: pretrain.PretrainConfig
+    checkpoints: str
+    mesh: Any
+
+
+@dataclasses.dataclass(frozen=True)
+class _Phase:
+    """One fine-tuning algorithm over its lanes: how to start it, step it and evaluate it (all vmapped)."""
+
+    name: str
+    lanes: list[tuple[str, int]]
+    keys: jax.Array  # (S,) one per lane
+    start: Callable[[], tuple[Any, dict]]  # pre-trains, returns (state, timings)
+    like: Callable[[], Any]  # a state of the right structure to restore into
+    iterate: Callable  # vmapped, unjitted: state -> (state, metrics)
+    evaluate: Callable  # vmapped, jitted: (state, keys) -> results
+    shardings: Callable[[Any], Any]
+
+
+def _lane_keys(lanes, salt: int) -> jax.Array:
+    keys = jax.vmap(jax.random.key)(jnp.asarray([s for _, s in lanes]))
+    return jax.vmap(lambda k: jax.random.fold_in(k, salt))(keys)
+
+
+def _dppo_phase(ctx: _Context, lanes: list[tuple[str, int]], ft_cfg: dppo.DPPOConfig) -> _Phase:
+    sharding.check_divisible(ctx.mesh, len(lanes), ft_cfg.num_envs)
+    tempos = np.asarray([pretrain.tempo_range(m, ctx.args.vmax, ctx.args.v) for m, _ in lanes], np.float32)
+    keys = _lane_keys(lanes, 0)
+    init, iterate = dppo.make_finetune(ft_cfg, ctx.policy, ctx.env, ctx.norms)
+    init = jax.jit(jax.vmap(init))
+    ft_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
+
+    def start():
+        timings = {}
+        row_tempo, timings["demospeedup"] = _demospeedup_tempos(ctx, lanes, keys)
+        begin = time.perf_counter()
+        pre, timings["pretrain_log"] = pretrain.pretrain(
+            ctx.pre_cfg, ctx.policy, ctx.dataset, keys, jnp.asarray(tempos[:, 0]), jnp.asarray(tempos[:, 1]),
+            row_tempo=jnp.asarray(row_tempo), progress=ctx.args.progress,
+            checkpointer=Checkpointer(os.path.join(ctx.checkpoints, "pretrain")), mesh=ctx.mesh)
+        timings["pretrain_s"] = time.perf_counter() - begin
+        return init(ft_keys, pre.ema_params), timings
+
+    evaluate_lanes = jax.jit(jax.vmap(lambda state, key: evaluate.evaluate(
+        ctx.policy, ctx.env, ctx.norms, state.frozen, state.params["actor"], key, ctx.args.eval_episodes)))
+    return _Phase("dppo", lanes, keys, start, lambda: init(ft_keys, jax.jit(jax.vmap(ctx.policy.init))(keys)),
+                  jax.vmap(iterate), evaluate_lanes, lambda state: sharding.finetune_shardings(state, ctx.mesh))
+
+
+def _speedtuning_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
+    """A No-Accel policy with SpeedTuning's longer prediction horizon, frozen, and a tempo DQN per lane."""
+    policy = dataclasses.replace(ctx.policy, horizon=ctx.task.speedtuning_horizon)
+    cfg = ctx.task.speedtuning
+    sharding.check_divisible(ctx.mesh, len(lanes), cfg.num_envs)
+    keys = _lane_keys(lanes, 4)
+    init, iterate, greedy_tempo = speedtuning.make_speedtuning(cfg, policy, ctx.env, ctx.norms)
+    init = jax.jit(jax.vmap(init))
+    dqn_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
+
+    def start():
+        begin = time.perf_counter()
+        ones = jnp.ones(len(lanes))
+        pre, log = pretrain.pretrain(ctx.pre_cfg, policy, ctx.dataset, keys, ones, ones, progress=ctx.args.progress,
+                                     checkpointer=Checkpointer(os.path.join(ctx.checkpoints, "speedtuning_pretrain")),
+                                     mesh=ctx.mesh)
+        return init(dqn_keys, pre.ema_params), {"pretrain_log": log, "pretrain_s": time.perf_counter() - begin}
+
+    evaluate_lanes = jax.jit(jax.vmap(lambda state, key: evaluate.evaluate(
+        policy, ctx.env, ctx.norms, state.policy_params, state.policy_params, key, ctx.args.eval_episodes,
+        tempo_fn=greedy_tempo(state.params))))
+    return _Phase("speedtuning", lanes, keys, start, lambda: init(dqn_keys, jax.jit(jax.vmap(policy.init))(keys)),
+                  jax.vmap(iterate), evaluate_lanes, lambda state: sharding.finetune_shardings(state, ctx.mesh))
+
+
+def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
+    """The host loop of one phase: start or resume, iterate, evaluate and checkpoint; returns (curves, timings)."""
+    from tqdm.auto import tqdm
+
+    args = ctx.args
+    checkpointer = Checkpointer(os.path.join(ctx.checkpoints, phase.name))
+    curves: list[list[dict]] = [[] for _ in phase.lanes]
+    rows: list[dict] = []
+    if checkpointer.latest_step() is None:
+        state, timings = phase.start()
+        first = 1
+    else:  # resume: the state holds the frozen pre-trained params; the normalisers come saved
+        done, saved, meta = checkpointer.restore({"state": phase.like(), "normalisers": ctx.norms})
+        state, curves, rows, timings, first = saved["state"], meta["curves"], meta["rows"], meta["timings"], done + 1
+        if not all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(saved["normalisers"]),
+                                                         jax.tree.leaves(ctx.norms))):
+            raise data.DemoFileError("the demo file changed since this run started (its normalisers differ); "
+                                     "restore the original file to resume")
+    log_path = os.path.join(args.out, f"log_{phase.name}.csv" if phase.name != "dppo" else "log.csv")
+
+    def record(iteration: int, metrics: dict | None):
+        keys = jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(phase.keys)
+        result = jax.device_get(phase.evaluate(state, keys))
+        steps, failed, diverged = jax.device_get((state.env_steps, state.failed_episodes, state.diverged_chunks))
+        for i, (method, seed) in enumerate(phase.lanes):
+            point = {"iteration": iteration, "env_steps": int(steps[i]), "failed_episodes": int(failed[i]),
+                     "diverged_chunks": int(diverged[i]), "success_rate": float(result["success_rate"][i]),
+                     "execution_time": float(result["execution_time"][i])}
+            curves[i].append(point)
+            rows.append({"method": method, "seed": seed, **point,
+                         **{k: float(v[i]) for k, v in (metrics or {}).items()}})
+        report.write_csv(log_path, rows, LOG_FIELDS)
+        checkpointer.save(iteration, {"state": state, "normalisers": ctx.norms},
+                          {"curves": curves, "rows": rows, "timings": timings})
+        return result
+
+    shardings = phase.shardings(state)
+    state = jax.device_put(state, shardings)
+    metric_shardings = sharding.lane_shardings(jax.eval_shape(phase.iterate, state)[1], ctx.mesh)
+    iterate = jax.jit(phase.iterate, in_shardings=(shardings,), out_shardings=(shardings, metric_shardings),
+                      donate_argnums=0)
+    if first == 1:
+        record(0, None)
+    bar = tqdm(range(first, args.iterations + 1), desc=f"{phase.name} x{len(phase.lanes)}", disable=not args.progress,
+               initial=first - 1, total=args.iterations)
+    begin = time.perf_counter()
+    methods = sorted({m for m, _ in phase.lanes})
+    for iteration in bar:
+        state, metrics = iterate(state)
+        if iteration % args.eval_every == 0 or iteration == args.iterations:
+            result = record(iteration, jax.device_get(metrics))
+            bar.set_postfix({m: f"{np.mean([result['success_rate'][i] for i, lane in enumerate(phase.lanes) if lane[0] == m]):.2f}"
+                             for m in methods})
+    jax.block_until_ready(state)
+    timings["finetune_s"] = timings.get("finetune_s", 0.0) + time.perf_counter() - begin
+    checkpointer.close()
+    return curves, timings
+
+
+def _demospeedup_tempos(ctx: _Context, lanes: list[tuple[str, int]], keys: jax.Array) -> tuple[np.ndarray, dict]:
+    """Per-frame tempos (S, N) of every lane: ones, except DemoSpeedup lanes, whose come from a proxy policy.
+
+    The proxy of each DemoSpeedup seed is a No-Accel policy pre-trained first (vmapped over those seeds).
+    """
+    task, policy, dataset = ctx.task, ctx.policy, ctx.dataset
+    row_tempo = np.ones((len(lanes), dataset.size), np.float32)
+    seeds = sorted({s for m, s in lanes if m == "demospeedup"})
+    if not seeds:
+        return row_tempo, {}
+    proxy_keys = jax.vmap(lambda k: jax.random.fold_in(k, 2))(jax.vmap(jax.random.key)(jnp.asarray(seeds)))
+    ones = jnp.ones(len(seeds))
+    proxy, _ = pretrain.pretrain(ctx.pre_cfg, policy, dataset, proxy_keys, ones, ones, progress=ctx.args.progress,
+                                 checkpointer=Checkpointer(os.path.join(ctx.checkpoints, "proxy")))
+    lengths = [len(d["actions"]) for d in ctx.demos]
+    stats = {}
+    for i, (method, seed) in enumerate(lanes):
+        if method == "demospeedup":
+            index = seeds.index(seed)
+            params = jax.tree.map(lambda x, index=index: x[index], proxy.ema_params)
+            row_tempo[i], entropy = frame_tempos(policy, params, dataset, lengths, jax.random.fold_in(keys[i], 3),
+                                                 task.demospeedup)
+            stats[str(seed)] = {"precise_fraction": float(np.mean(row_tempo[i] == task.demospeedup.v_low)),
+                                "entropy_mean": float(entropy.mean()), "entropy_min": float(entropy.min()),
+                                "entropy_max": float(entropy.max())}
+    return row_tempo, stats
 
 
 def _reference_time(lanes: Sequence[tuple[str, int]], curves: list[list[dict]]) -> float:

@@ -3,8 +3,9 @@
 Shapes:
     B   batch (256);  H horizon;  A action dim;  Do obs dim;  S seeds (a vmapped axis)
 
-No-Accel is v_lo = v_hi = 1, Accel(v) is v_lo = v_hi = v, SpeedAug is (1, v_max). The tempo range is a
-pytree leaf of the state, so methods and seeds share one compiled program under ``jax.vmap``.
+No-Accel is v_lo = v_hi = 1, Accel(v) is v_lo = v_hi = v, SpeedAug is (1, v_max); DemoSpeedup keeps
+v_lo = v_hi = 1 and sets a per-frame tempo ``row_tempo`` (N,). The tempos are pytree leaves of the state,
+so methods and seeds share one compiled program under ``jax.vmap``.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
+from jax.sharding import Mesh
 
-from sajax import diffusion
+from sajax import diffusion, sharding, tempo
 from sajax.checkpoint import Checkpointer
 from sajax.data import ChunkDataset
 from sajax.errors import InputError
@@ -49,6 +51,7 @@ class PretrainState:
     key: jax.Array
     v_lo: jax.Array  # tempo range of this lane
     v_hi: jax.Array
+    row_tempo: jax.Array  # (N,) per-frame tempo factor (ones except for DemoSpeedup)
 
 
 def tempo_range(method: str, v_max: float = 3.0, v: float = 2.0) -> tuple[float, float]:
@@ -59,37 +62,41 @@ def tempo_range(method: str, v_max: float = 3.0, v: float = 2.0) -> tuple[float,
         if v < 1.0:
             raise InputError(f"accel needs v >= 1, got {v}")
         return v, v
+    if method == "demospeedup":  # its tempos are per frame (baselines/demospeedup.py)
+        return 1.0, 1.0
     if method == "speedaug":
         if v_max < 1.0:
             raise InputError(f"speedaug needs v_max >= 1 (1 = no acceleration), got {v_max}")
         return 1.0, v_max
-    raise InputError(f"unknown method {method!r}: choose speedaug, noaccel or accel")
+    raise InputError(f"unknown method {method!r}: choose speedaug, noaccel, accel or demospeedup")
 
 
-def make_pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, v_hi_max: float
+def make_pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, max_tempo: float
                   ) -> tuple[Callable, Callable]:
-    """Returns pure ``init(key, v_lo, v_hi) -> PretrainState`` and ``run(state) -> (state, metrics)``.
+    """Returns pure ``init(key, v_lo, v_hi, row_tempo) -> PretrainState`` and ``run(state) -> (state, metrics)``.
 
-    ``run`` does ``cfg.steps_per_call`` gradient steps; ``v_hi_max`` bounds every lane's v_hi (it fixes
-    how many demo actions a chunk reads, a static shape).
+    ``run`` does ``cfg.steps_per_call`` gradient steps; ``max_tempo`` bounds every tempo a lane can draw
+    (v_hi times its largest row tempo): it fixes how many demo actions a chunk reads, a static shape.
     """
     schedule = policy.schedule
-    source_length = int(-(-policy.horizon * v_hi_max // 1))
+    source_length = tempo.source_length(policy.horizon, max_tempo)
     optimiser = optax.adamw(optax.cosine_decay_schedule(cfg.lr, cfg.steps, alpha=cfg.lr_final / cfg.lr),
                             weight_decay=cfg.weight_decay)
 
-    def init(key: jax.Array, v_lo: jax.Array, v_hi: jax.Array) -> PretrainState:
+    def init(key: jax.Array, v_lo: jax.Array, v_hi: jax.Array, row_tempo: jax.Array) -> PretrainState:
         key_init, key = jax.random.split(key)
         params = policy.init(key_init)
         return PretrainState(params=params, ema_params=params, opt_state=optimiser.init(params),
-                             step=jnp.int32(0), key=key, v_lo=jnp.float32(v_lo), v_hi=jnp.float32(v_hi))
+                             step=jnp.int32(0), key=key, v_lo=jnp.float32(v_lo), v_hi=jnp.float32(v_hi),
+                             row_tempo=jnp.asarray(row_tempo, jnp.float32))
 
     def loss_fn(params, obs, chunks, key):
         return diffusion.eps_loss(policy.denoise, params, schedule, chunks, obs, key)
 
     def update(state: PretrainState, _) -> tuple[PretrainState, dict[str, jax.Array]]:
         key, key_batch, key_loss = jax.random.split(state.key, 3)
-        obs, chunks = dataset.sample(key_batch, cfg.batch_size, policy.horizon, source_length, state.v_lo, state.v_hi)
+        obs, chunks = dataset.sample(key_batch, cfg.batch_size, policy.horizon, source_length, state.v_lo, state.v_hi,
+                                     state.row_tempo)
         loss, grads = jax.value_and_grad(loss_fn)(state.params, obs, chunks, key_loss)
         updates, opt_state = optimiser.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
@@ -106,21 +113,32 @@ def make_pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset
 
 
 def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, keys: jax.Array, v_lo: jax.Array,
-             v_hi: jax.Array, *, progress: bool = True, checkpointer: Checkpointer | None = None
-             ) -> tuple[PretrainState, list[dict]]:
+             v_hi: jax.Array, *, row_tempo: jax.Array | None = None, progress: bool = True,
+             checkpointer: Checkpointer | None = None, mesh: Mesh | None = None) -> tuple[PretrainState, list[dict]]:
     """Pre-trains one lane per key (S,) with its tempo range (S,), vmapped; returns the stacked states and a log.
 
+    ``row_tempo`` (S, N): per-frame tempo factors of each lane (ones when omitted).
     With a ``checkpointer`` the state is saved after every jitted call and a run resumes from the latest one.
+    With a ``mesh`` the lanes are split over its "seed" axis (the dataset is replicated).
     """
     from tqdm.auto import tqdm
 
-    init, run = make_pretrain(cfg, policy, dataset, float(jnp.max(v_hi)))
-    state = jax.jit(jax.vmap(init))(keys, v_lo, v_hi)
+    if row_tempo is None:
+        row_tempo = jnp.ones((keys.shape[0], dataset.size), jnp.float32)
+    init, run = make_pretrain(cfg, policy, dataset, float(jnp.max(v_hi[:, None] * row_tempo)))
+    state = jax.jit(jax.vmap(init))(keys, v_lo, v_hi, row_tempo)
     done, log = 0, []
     if checkpointer is not None and checkpointer.latest_step() is not None:
         done, state, meta = checkpointer.restore(state)
         log = meta["log"]
-    run = jax.jit(jax.vmap(run), donate_argnums=0)
+    if mesh is None:
+        run = jax.jit(jax.vmap(run), donate_argnums=0)
+    else:
+        shardings = sharding.lane_shardings(state, mesh)
+        state = jax.device_put(state, shardings)
+        metric_shardings = sharding.lane_shardings(jax.eval_shape(jax.vmap(run), state)[1], mesh)
+        run = jax.jit(jax.vmap(run), in_shardings=(shardings,), out_shardings=(shardings, metric_shardings),
+                      donate_argnums=0)
     calls = -(-cfg.steps // cfg.steps_per_call)
     bar = tqdm(range(done, calls), desc=f"pre-train x{keys.shape[0]}", disable=not progress, initial=done, total=calls)
     for call in bar:

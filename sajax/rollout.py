@@ -7,14 +7,16 @@ Shapes:
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import jax
+import jax.numpy as jnp
 from flax import struct
 
 from envs.core import Env, State, step_chunk
 from sajax.data import Normaliser
 from sajax.policy import PolicySpec
+from sajax.tempo import accel
 
 
 @struct.dataclass
@@ -30,6 +32,7 @@ class Transition:
     env_steps: jax.Array  # () int32 actions executed
     episode_length: jax.Array  # () int32 length of an episode that ended here, else 0
     diverged: jax.Array  # () bool, the physics broke (NaN / inf) and the episode was cut
+    tempo: jax.Array  # () the tempo the chunk was executed at (1 unless a tempo_fn chose one)
 
 
 @struct.dataclass
@@ -38,24 +41,34 @@ class Normalisers:
     action: Normaliser
 
 
+TempoFn = Callable[[jax.Array, jax.Array], jax.Array]  # (normalised obs (N, Do), key) -> tempo (N,)
+
+
 def act_and_step(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, finetuned: Any, env_state: State,
-                 key: jax.Array, deterministic: bool = False) -> tuple[State, Transition]:
-    """Samples one chunk per env (N envs batched in ``env_state``), executes its first Ha actions."""
+                 key: jax.Array, deterministic: bool = False, tempo_fn: TempoFn | None = None
+                 ) -> tuple[State, Transition]:
+    """Samples one chunk per env (N envs batched in ``env_state``), executes its first Ha actions.
+
+    With ``tempo_fn`` (SpeedTuning) the chunk is first accelerated by the tempo it picks per env.
+    """
     obs = norms.obs.normalise(env_state.obs)
-    chunk, chain = policy.act(frozen, finetuned, obs, key, deterministic=deterministic)
-    actions = norms.action.denormalise(chunk[:, : policy.exec_horizon])
+    key_act, key_tempo = jax.random.split(key)
+    chunk, chain = policy.act(frozen, finetuned, obs, key_act, deterministic=deterministic)
+    tempo = jnp.ones(obs.shape[:1]) if tempo_fn is None else tempo_fn(obs, key_tempo)
+    actions = norms.action.denormalise(accel(chunk, tempo, policy.exec_horizon))
     env_state, outcome = jax.vmap(lambda s, a: step_chunk(env, s, a))(env_state, actions)
     return env_state, Transition(obs=obs, chain=chain, reward=outcome.reward, done=outcome.done,
                                  truncated=outcome.truncated, final_obs=norms.obs.normalise(outcome.final_obs),
                                  env_steps=outcome.env_steps, episode_length=outcome.episode_length,
-                                 diverged=outcome.diverged)
+                                 diverged=outcome.diverged, tempo=tempo)
 
 
 def collect(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, finetuned: Any, env_state: State,
-            key: jax.Array, num_steps: int, deterministic: bool = False) -> tuple[State, Transition]:
+            key: jax.Array, num_steps: int, deterministic: bool = False, tempo_fn: TempoFn | None = None
+            ) -> tuple[State, Transition]:
     """``num_steps`` chunk steps of every env as one ``lax.scan``; returns the last env state and (T, N) data."""
 
     def step(env_state, step_key):
-        return act_and_step(policy, env, norms, frozen, finetuned, env_state, step_key, deterministic)
+        return act_and_step(policy, env, norms, frozen, finetuned, env_state, step_key, deterministic, tempo_fn)
 
     return jax.lax.scan(step, env_state, jax.random.split(key, num_steps))

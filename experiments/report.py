@@ -1,0 +1,89 @@
+"""The paper-style comparison from one or more runs: a steps-to-goal table and learning curves.
+
+    python experiments/report.py runs/maze_a runs/maze_b --goals 0.95,2 0.95,2.5 --out runs/maze_report
+
+Each argument is a run directory (or its results.json). Methods met in several runs are merged (their
+seeds pooled); the reference execution time is the pre-trained No-Accel policy's over all runs that have
+it. Writes report.md and curves.png under --out and prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from sajax import evaluate, report  # noqa: E402
+from sajax.io import write_text  # noqa: E402
+
+
+def load(path: str) -> dict:
+    path = os.path.join(path, "results.json") if os.path.isdir(path) else path
+    if not os.path.exists(path):
+        raise SystemExit(f"error: {path} does not exist (give run directories or their results.json)")
+    with open(path) as f:
+        return json.load(f)
+
+
+def merge(results: list[dict]) -> dict:
+    runs: dict[str, list[dict]] = {}
+    for result in results:
+        for method, seeds in result["runs"].items():
+            runs.setdefault(method, []).extend(seeds)
+    noaccel = [s["pretrained"]["execution_time"] for s in runs.get("noaccel", [])]
+    reference = float(np.nanmean(noaccel)) if noaccel else float(results[0]["reference_time"])
+    return {"task": results[0]["task"], "runs": runs, "reference_time": reference,
+            "eval_episodes": results[0]["eval_episodes"]}
+
+
+def table(merged: dict, goals: list[tuple[float, float]]) -> str:
+    header = "| method | " + " | ".join(f"({s:g}, ×{x:g}) env steps (failed episodes)" for s, x in goals)
+    lines = [f"# {merged['task']}: steps to first reach (success rate, speed-up)", "",
+             f"Reference: pre-trained No-Accel execution time {merged['reference_time']:.2f} steps. "
+             "Mean over the seeds that reached the goal; [reached / seeds]; N/A when none did.", "",
+             header + " | final success | final time |", "|---|" + "---|" * (len(goals) + 2)]
+    for method, seeds in merged["runs"].items():
+        cells = []
+        for s, x in goals:
+            hits = [evaluate.steps_to_goal(seed["curve"], s, x, merged["reference_time"]) for seed in seeds]
+            reached = [h for h in hits if h is not None]
+            if reached:
+                steps = np.mean([h["env_steps"] for h in reached])
+                failed = np.mean([h["failed_episodes"] for h in reached])
+                cells.append(f"{steps / 1e3:.1f}K ({failed:.0f}) [{len(reached)}/{len(hits)}]")
+            else:
+                cells.append(f"N/A [0/{len(hits)}]")
+        final_success = report.fmt([seed["final"]["success_rate"] for seed in seeds])
+        final_time = report.fmt([seed["final"]["execution_time"] for seed in seeds], 1)
+        lines.append(f"| {method} | " + " | ".join(cells) + f" | {final_success} | {final_time} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> str:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", help="run directories or results.json files")
+    parser.add_argument("--goals", nargs="+", default=["0.95,2", "0.95,2.5"], help="SUCCESS,SPEEDUP pairs")
+    parser.add_argument("--out", default="runs/report")
+    args = parser.parse_args(argv)
+    try:
+        goals = [tuple(float(v) for v in g.split(",")) for g in args.goals]
+        assert all(len(g) == 2 for g in goals)
+    except (ValueError, AssertionError):
+        raise SystemExit(f"error: --goals takes SUCCESS,SPEEDUP pairs such as 0.95,2 (got {args.goals})") from None
+    merged = merge([load(r) for r in args.runs])
+    text = table(merged, goals)
+    os.makedirs(args.out, exist_ok=True)
+    write_text(os.path.join(args.out, "report.md"), text)
+    report.plot_curves(os.path.join(args.out, "curves.png"),
+                       {m: [s["curve"] for s in seeds] for m, seeds in merged["runs"].items()}, merged["task"])
+    print(text)
+    return text
+
+
+if __name__ == "__main__":
+    main()
