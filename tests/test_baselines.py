@@ -77,3 +77,35 @@ def test_speedtuning_iteration_learns_without_nan():
     assert int(state.replay.size) == 3 * 8 * 4 and int(state.env_steps) > 0
     tempo = greedy(state.params)(jnp.zeros((5, 2)), jax.random.key(0))
     assert set(np.asarray(tempo).tolist()) <= set(cfg.tempos)
+
+
+def test_all_baselines_run_through_the_pipeline(tmp_path, monkeypatch):
+    import dataclasses
+    import json
+    import os
+
+    from sajax import dppo, pipeline, pretrain
+
+    monkeypatch.chdir(tmp_path)
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("maze_dppo", os.path.join(os.path.dirname(__file__), "..",
+                                                                              "experiments", "maze_dppo.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    small = PolicySpec(obs_dim=2, action_dim=2, horizon=4, exec_horizon=2, denoiser="mlp", mlp_hidden=(32, 32))
+    task = dataclasses.replace(
+        module.TASK, policy=small, pretrain=pretrain.PretrainConfig(steps=100, steps_per_call=50, batch_size=32),
+        dppo=dppo.DPPOConfig(num_envs=8, steps_per_iter=4, minibatch_size=64, epochs=1),
+        demospeedup=demospeedup.DemoSpeedupConfig(samples=8),
+        speedtuning=speedtuning.SpeedTuningConfig(num_envs=8, steps_per_iter=4, updates_per_iter=4, batch_size=32,
+                                                  capacity=512, hidden=(32,), bins=11))
+    args = pipeline.Args(method=("noaccel", "demospeedup", "speedtuning"), seeds=1, iterations=2, eval_every=1,
+                         eval_episodes=8, demos=4, out=str(tmp_path / "out"), progress=False)
+    results = pipeline.run(task, args)
+    assert set(results["runs"]) == {"noaccel", "demospeedup", "speedtuning"}
+    assert 0.0 <= results["demospeedup"]["0"]["precise_fraction"] <= 1.0
+    for method in results["runs"]:
+        assert [p["iteration"] for p in results["runs"][method][0]["curve"]] == [0, 1, 2]
+    saved = json.load(open(tmp_path / "out" / "results.json"))
+    assert saved["runs"]["speedtuning"][0]["final"]["env_steps"] > 0
