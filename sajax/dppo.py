@@ -39,11 +39,8 @@ class DPPOConfig:
     max_grad_norm: float = 1.0
     gamma: float = 0.99
     gae_lambda: float = 0.95
-    gamma_denoise: float = 0.99
-    clip_min: float = 1e-3
-    clip_max: float = 1e-2
-    value_coef: float = 0.5
     critic_warmup_iters: int = 0  # first iterations update only the critic
+    loss: losses.DPPOLossConfig = losses.DPPOLossConfig()  # clip schedule, gamma_denoise, value weight
 
     def minibatches(self, finetuned_steps: int) -> int:
         pairs = self.num_envs * self.steps_per_iter * finetuned_steps
@@ -73,9 +70,8 @@ def make_finetune(cfg: DPPOConfig, policy: PolicySpec, env: Env, norms: Normalis
     critic = Critic()
     schedule = policy.schedule
     num_minibatches = cfg.minibatches(policy.finetuned_steps)
-    loss_cfg = losses.DPPOLossConfig(finetuned_steps=policy.finetuned_steps, exec_horizon=policy.exec_horizon,
-                                     min_std=policy.min_std, clip_min=cfg.clip_min, clip_max=cfg.clip_max,
-                                     gamma_denoise=cfg.gamma_denoise, value_coef=cfg.value_coef)
+    loss_cfg = dataclasses.replace(cfg.loss, finetuned_steps=policy.finetuned_steps,
+                                   exec_horizon=policy.exec_horizon, min_std=policy.min_std)
     group = lambda lr: optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(lr))  # noqa: E731
     optimiser = optax.multi_transform({"actor": group(cfg.actor_lr), "critic": group(cfg.critic_lr)},
                                       {"actor": "actor", "critic": "critic"})

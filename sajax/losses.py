@@ -69,6 +69,8 @@ class DenoisingBatch:
 
 @dataclasses.dataclass(frozen=True)
 class DPPOLossConfig:
+    """The loss's knobs; ``dppo.make_finetune`` fills the first three from the PolicySpec."""
+
     finetuned_steps: int = 10
     exec_horizon: int = 8
     min_std: float = 0.05

@@ -82,20 +82,15 @@ def test_speedtuning_iteration_learns_without_nan():
 def test_all_baselines_run_through_the_pipeline(tmp_path, monkeypatch):
     import dataclasses
     import json
-    import os
+
+    from conftest import maze_task
 
     from sajax import dppo, pipeline, pretrain
 
     monkeypatch.chdir(tmp_path)
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("maze_dppo", os.path.join(os.path.dirname(__file__), "..",
-                                                                              "experiments", "maze_dppo.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
     small = PolicySpec(obs_dim=2, action_dim=2, horizon=4, exec_horizon=2, denoiser="mlp", mlp_hidden=(32, 32))
     task = dataclasses.replace(
-        module.TASK, policy=small, pretrain=pretrain.PretrainConfig(steps=100, steps_per_call=50, batch_size=32),
+        maze_task(), policy=small, pretrain=pretrain.PretrainConfig(steps=100, steps_per_call=50, batch_size=32),
         dppo=dppo.DPPOConfig(num_envs=8, steps_per_iter=4, minibatch_size=64, epochs=1),
         demospeedup=demospeedup.DemoSpeedupConfig(samples=8),
         speedtuning=speedtuning.SpeedTuningConfig(num_envs=8, steps_per_iter=4, updates_per_iter=4, batch_size=32,

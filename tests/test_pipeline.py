@@ -5,19 +5,10 @@ import json
 import os
 
 import pytest
+from conftest import maze_task
 
 import sajax  # noqa: F401
 from sajax import pipeline
-
-
-def load_task():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("maze_dppo", os.path.join(os.path.dirname(__file__), "..",
-                                                                              "experiments", "maze_dppo.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.TASK
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +17,7 @@ def tiny_run(tmp_path_factory):
     cwd = os.getcwd()
     os.chdir(root)  # the default demo file goes under ./runs/demos
     try:
-        task = load_task()
+        task = maze_task()
         task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=1500))
         args = pipeline.Args(method=("noaccel",), seeds=1, iterations=8, eval_every=4, eval_episodes=100, demos=40,
                              out=str(root / "out"), progress=False)
@@ -66,7 +57,7 @@ def test_bad_arguments_fail_early():
 
 
 def test_minibatch_larger_than_an_iteration_is_rejected():
-    task = load_task()
+    task = maze_task()
     cfg = dataclasses.replace(task.dppo, num_envs=2, steps_per_iter=2)
     with pytest.raises(ValueError, match="minibatch_size"):
         cfg.minibatches(task.policy.finetuned_steps)

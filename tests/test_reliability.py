@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import maze_task
 
 import sajax  # noqa: F401
 from envs import core, maze
@@ -81,13 +82,7 @@ def test_pretraining_resumes_bitwise(tmp_path):
 
 
 def load_task():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("maze_dppo", os.path.join(os.path.dirname(__file__), "..",
-                                                                              "experiments", "maze_dppo.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return dataclasses.replace(module.TASK, policy=SPEC,
+    return dataclasses.replace(maze_task(), policy=SPEC,
                                pretrain=pretrain.PretrainConfig(steps=100, steps_per_call=50, batch_size=32),
                                dppo=dppo.DPPOConfig(num_envs=8, steps_per_iter=4, minibatch_size=64, epochs=2))
 
