@@ -68,6 +68,7 @@ class ChunkOutcome:
     env_steps: jax.Array  # () int32, actions actually executed (the rest are skipped after an episode end)
     episode_length: jax.Array  # () int32, the finished episode's length (0 if it goes on)
     diverged: jax.Array  # () bool, the physics produced NaN / inf / out-of-bound values and the episode was cut
+    final_metrics: dict[str, jax.Array]  # the env's episode metrics before any auto-reset (e.g. path_length)
 
 
 PHYSICS_BOUND = 1e6  # any float of the physics or observation beyond this means the simulation blew up
@@ -106,7 +107,8 @@ def step_chunk(env: Env, state: State, actions: jax.Array) -> tuple[State, Chunk
     init = (fresh, jnp.float32(0.0), jnp.bool_(False), jnp.bool_(False), jnp.int32(0))
     (final, reward, ended, diverged, executed), _ = jax.lax.scan(one, init, actions)
     outcome = ChunkOutcome(reward=reward, done=final.done, truncated=final.truncated, final_obs=final.obs,
-                           env_steps=executed, episode_length=jnp.where(ended, final.steps, 0), diverged=diverged)
+                           env_steps=executed, episode_length=jnp.where(ended, final.steps, 0), diverged=diverged,
+                           final_metrics=final.metrics)
     key, reset_key = jax.random.split(final.key)
     restarted = env.reset(reset_key).replace(key=key)
     next_state = _where(ended, restarted, final.replace(key=key))

@@ -105,11 +105,13 @@ class Maze:
                                       jnp.asarray(self.cfg.start_high))
         return strongly_typed(State(physics=position, obs=position, reward=jnp.float32(0.0), done=jnp.bool_(False),
                                     truncated=jnp.bool_(False), steps=jnp.int32(0), key=key,
-                                    metrics={"success": jnp.float32(0.0)}))
+                                    metrics={"success": jnp.float32(0.0), "path_length": jnp.float32(0.0)}))
 
     def step(self, state: State, action: jax.Array) -> State:
         position = move_point(state.physics, action.astype(jnp.float32), self.cfg, self.walls)
         at_goal = jnp.linalg.norm(position - self.goal) < self.cfg.goal_radius
+        travelled = state.metrics["path_length"] + jnp.linalg.norm(position - state.physics)
+        state = state.replace(metrics={**state.metrics, "path_length": travelled})
         return finish_step(self, state, position, position, at_goal)
 
 

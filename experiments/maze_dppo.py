@@ -10,6 +10,8 @@ Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
 
 from __future__ import annotations
 
+import numpy as np
+
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
 from envs import maze
 from sajax import dppo, pipeline, pretrain
@@ -34,6 +36,7 @@ TASK = pipeline.Task(
     # SpeedTuning: prediction horizon 6 (paper), 1-step backup (paper: Maze), 900 env steps per iteration.
     speedtuning=SpeedTuningConfig(num_envs=50, steps_per_iter=9, backup_steps=1, decay_iters=100),
     speedtuning_horizon=6,
+    demo_path_length=lambda demo: float(np.linalg.norm(demo["actions"] - demo["obs"], axis=1).sum()),
 )
 
 if __name__ == "__main__":

@@ -4,7 +4,8 @@
 
 Each argument is a run directory (or its results.json). Methods met in several runs are merged (their
 seeds pooled); the reference execution time is the pre-trained No-Accel policy's over all runs that have
-it. Writes report.md and curves.png under --out and prints the table.
+it. Path efficiency is the demos' mean path length over the policy's (successful rollouts). Writes
+report.md and curves.png under --out and prints the table.
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ def merge(results: list[dict]) -> dict:
     noaccel = [s["pretrained"]["execution_time"] for s in runs.get("noaccel", [])]
     reference = float(np.nanmean(noaccel)) if noaccel else float(results[0]["reference_time"])
     return {"task": results[0]["task"], "runs": runs, "reference_time": reference,
-            "eval_episodes": results[0]["eval_episodes"]}
+            "eval_episodes": results[0]["eval_episodes"],
+            "reference_path_length": results[0].get("reference_path_length")}
 
 
 def table(merged: dict, goals: list[tuple[float, float]]) -> str:
@@ -46,7 +48,7 @@ def table(merged: dict, goals: list[tuple[float, float]]) -> str:
     lines = [f"# {merged['task']}: steps to first reach (success rate, speed-up)", "",
              f"Reference: pre-trained No-Accel execution time {merged['reference_time']:.2f} steps. "
              "Mean over the seeds that reached the goal; [reached / seeds]; N/A when none did.", "",
-             header + " | final success | final time |", "|---|" + "---|" * (len(goals) + 2)]
+             header + " | final success | final time | final path efficiency |", "|---|" + "---|" * (len(goals) + 3)]
     for method, seeds in merged["runs"].items():
         cells = []
         for s, x in goals:
@@ -60,7 +62,10 @@ def table(merged: dict, goals: list[tuple[float, float]]) -> str:
                 cells.append(f"N/A [0/{len(hits)}]")
         final_success = report.fmt([seed["final"]["success_rate"] for seed in seeds])
         final_time = report.fmt([seed["final"]["execution_time"] for seed in seeds], 1)
-        lines.append(f"| {method} | " + " | ".join(cells) + f" | {final_success} | {final_time} |")
+        reference_path = merged["reference_path_length"]
+        efficiency = (report.fmt([reference_path / seed["final"]["path_length"] for seed in seeds])
+                      if reference_path and all("path_length" in seed["final"] for seed in seeds) else "n/a")
+        lines.append(f"| {method} | " + " | ".join(cells) + f" | {final_success} | {final_time} | {efficiency} |")
     return "\n".join(lines) + "\n"
 
 

@@ -23,7 +23,8 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
              ) -> dict[str, jax.Array]:
     """Success rate over ``num_episodes`` and execution time = mean length of the successful ones.
 
-    Each env's first episode counts; what auto-reset starts after it is ignored.
+    Each env's first episode counts; what auto-reset starts after it is ignored. Envs that report a
+    ``path_length`` metric also get the mean path length of the successful episodes.
     """
     key_reset, key_roll = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(key_reset, num_episodes))
@@ -35,11 +36,15 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
     success = traj.done[first, columns] & ended.any(axis=0)
     length = traj.episode_length[first, columns].astype(jnp.float32)
     successes = success.sum()
-    return {
+    mean_of_successes = lambda x: jnp.where(successes > 0, (x * success).sum() / jnp.maximum(successes, 1), jnp.nan)  # noqa: E731
+    result = {
         "success_rate": successes / num_episodes,
-        "execution_time": jnp.where(successes > 0, (length * success).sum() / jnp.maximum(successes, 1), jnp.nan),
+        "execution_time": mean_of_successes(length),
         "lengths": jnp.where(success, length, jnp.nan),
     }
+    if "path_length" in traj.final_metrics:
+        result["path_length"] = mean_of_successes(traj.final_metrics["path_length"][first, columns])
+    return result
 
 
 def steps_to_goal(curve: Sequence[dict], success: float, speedup: float, reference_time: float) -> dict | None:

@@ -49,6 +49,7 @@ class Task:
     demospeedup: DemoSpeedupConfig = DemoSpeedupConfig()
     speedtuning: SpeedTuningConfig = SpeedTuningConfig()
     speedtuning_horizon: int = 32  # SpeedTuning's prediction horizon (paper: 6 for the maze, 32 otherwise)
+    demo_path_length: Callable[[dict], float] | None = None  # the reference of path efficiency, per demo
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,7 +121,7 @@ def load_or_make_demos(task: Task, args: Args) -> list:
 
 
 LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",
-              "execution_time", "train/success_rate", "train/episode_length", "losses/pg", "losses/v",
+              "execution_time", "path_length", "train/success_rate", "train/episode_length", "losses/pg", "losses/v",
               "diag/approx_kl", "diag/clipfrac", "diag/explained_variance", "train/updates_per_env_step",
               "losses/q", "train/epsilon", "train/mean_tempo")
 
@@ -178,6 +179,8 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     results = {"task": task.name, "methods": list(args.method), "seeds": args.seeds, "eval_episodes": args.eval_episodes,
                "reference_time": reference, "goals": [list(g) for g in task.goals], "runs": runs,
                "demospeedup": timings.get("dppo/demospeedup", {}),
+               "reference_path_length": (float(np.mean([task.demo_path_length(d) for d in demos]))
+                                         if task.demo_path_length else None),
                "timings": {k: v for k, v in timings.items() if k.endswith("_s")}, "device": str(jax.devices()[0])}
     write_json(os.path.join(args.out, "results.json"), results)
     report.plot_curves(os.path.join(args.out, "curves.png"), {m: [r["curve"] for r in runs[m]] for m in runs},
@@ -297,6 +300,8 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
             point = {"iteration": iteration, "env_steps": int(steps[i]), "failed_episodes": int(failed[i]),
                      "diverged_chunks": int(diverged[i]), "success_rate": float(result["success_rate"][i]),
                      "execution_time": float(result["execution_time"][i])}
+            if "path_length" in result:
+                point["path_length"] = float(result["path_length"][i])
             curves[i].append(point)
             rows.append({"method": method, "seed": seed, **point,
                          **{k: float(v[i]) for k, v in (metrics or {}).items()}})

@@ -74,16 +74,24 @@ def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
     """The markdown summary: pre-trained and final success / execution time, then steps to each goal."""
     lines = [f"# {results['task']}: " + ", ".join(results["methods"]), "",
              f"Seeds: {results['seeds']}. Evaluation: {results['eval_episodes']} rollouts per point. "
-             f"Reference execution time (pre-trained No-Accel): {results['reference_time']:.2f} steps.", "",
-             "| method | pre-trained success | pre-trained time | final success | final time | env steps |",
-             "|---|---|---|---|---|---|"]
+             f"Reference execution time (pre-trained No-Accel): {results['reference_time']:.2f} steps. "
+             "Path efficiency: the demos' mean path length over the policy's (successful rollouts; > 1 is shorter).",
+             "",
+             "| method | pre-trained success | pre-trained time | final success | final time | env steps |"
+             " final path efficiency |",
+             "|---|---|---|---|---|---|---|"]
+    reference_path = results.get("reference_path_length")
     for method in results["methods"]:
         seeds = results["runs"][method]
         first = [s["curve"][0] for s in seeds]
         last = [s["curve"][-1] for s in seeds]
+        efficiency = "n/a"
+        if reference_path and all("path_length" in p for p in last):
+            efficiency = fmt([reference_path / p["path_length"] for p in last])
         lines.append(f"| {method} | {fmt([p['success_rate'] for p in first])} | "
                      f"{fmt([p['execution_time'] for p in first], 1)} | {fmt([p['success_rate'] for p in last])} | "
-                     f"{fmt([p['execution_time'] for p in last], 1)} | {int(np.mean([p['env_steps'] for p in last]))} |")
+                     f"{fmt([p['execution_time'] for p in last], 1)} | {int(np.mean([p['env_steps'] for p in last]))} |"
+                     f" {efficiency} |")
     if goals:
         lines += ["", "Env steps (failed episodes) to first reach (success, speed-up), mean over seeds that reached it:",
                   "", "| method | " + " | ".join(f"({s}, x{x})" for s, x in goals) + " |",

@@ -33,6 +33,7 @@ class Transition:
     episode_length: jax.Array  # () int32 length of an episode that ended here, else 0
     diverged: jax.Array  # () bool, the physics broke (NaN / inf) and the episode was cut
     tempo: jax.Array  # () the tempo the chunk was executed at (1 unless a tempo_fn chose one)
+    final_metrics: dict[str, jax.Array]  # the env's episode metrics at the chunk's end, before an auto-reset
 
 
 @struct.dataclass
@@ -60,7 +61,7 @@ def act_and_step(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, 
     return env_state, Transition(obs=obs, chain=chain, reward=outcome.reward, done=outcome.done,
                                  truncated=outcome.truncated, final_obs=norms.obs.normalise(outcome.final_obs),
                                  env_steps=outcome.env_steps, episode_length=outcome.episode_length,
-                                 diverged=outcome.diverged, tempo=tempo)
+                                 diverged=outcome.diverged, tempo=tempo, final_metrics=outcome.final_metrics)
 
 
 def collect(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, finetuned: Any, env_state: State,

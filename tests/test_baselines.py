@@ -56,7 +56,8 @@ def test_k_step_targets_against_a_loop():
     zeros = jnp.zeros((T, N))
     traj = Transition(obs=jnp.zeros((T, N, 2)), chain=jnp.zeros((T, N, 1)), reward=jnp.asarray(reward),
                       done=jnp.asarray(done), truncated=jnp.asarray(trunc), final_obs=jnp.asarray(final_obs),
-                      env_steps=zeros, episode_length=zeros, diverged=zeros.astype(bool), tempo=zeros)
+                      env_steps=zeros, episode_length=zeros, diverged=zeros.astype(bool), tempo=zeros,
+                      final_metrics={})
     got = speedtuning.k_step_targets(traj, k, 0.9)
     want = ref_k_step(reward, done, trunc, final_obs, k, 0.9)
     for g, w in zip(got, want):

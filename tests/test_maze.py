@@ -96,3 +96,9 @@ def test_rrt_demos_are_valid_and_slow():
             assert not bool(state.done) or t == len(demo["actions"]) - 1
         assert bool(state.done), "a demo must end at the goal"
         assert len(demo["actions"]) >= 20  # several times slower than the ~6 steps the cap allows
+
+
+def test_path_length_accumulates_the_distance_moved():
+    state = STEP(at(0.5, 0.5), jnp.asarray([1.0, 0.5]))
+    state = STEP(state, jnp.asarray([1.0, 0.8]))
+    np.testing.assert_allclose(state.metrics["path_length"], 0.8, atol=1e-5)

@@ -1,0 +1,42 @@
+"""experiments/report.py: the steps-to-goal table from several runs, N/A when a goal is never reached."""
+
+import importlib.util
+import json
+import os
+
+from conftest import ROOT
+
+
+def report_module():
+    spec = importlib.util.spec_from_file_location("report_cli", os.path.join(ROOT, "experiments", "report.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def point(steps, failed, success, time, path=5.0):
+    return {"iteration": steps // 100, "env_steps": steps, "failed_episodes": failed, "success_rate": success,
+            "execution_time": time, "path_length": path}
+
+
+def fake_run(path, method, curves):
+    seeds = [{"seed": i, "curve": c, "final": c[-1], "pretrained": c[0], "goals": []} for i, c in enumerate(curves)]
+    os.makedirs(path)
+    json.dump({"task": "maze", "runs": {method: seeds}, "reference_time": 20.0, "eval_episodes": 400,
+               "reference_path_length": 6.0}, open(os.path.join(path, "results.json"), "w"))
+
+
+def test_table_from_two_runs(tmp_path):
+    fake_run(tmp_path / "a", "noaccel", [[point(0, 0, 1.0, 20.0), point(1000, 3, 1.0, 12.0)],
+                                          [point(0, 0, 1.0, 20.0), point(1000, 5, 0.9, 9.0)]])
+    fake_run(tmp_path / "b", "speedaug", [[point(0, 0, 0.96, 10.0, 4.0), point(1000, 1, 1.0, 8.0, 4.0)]])
+    text = report_module().main([str(tmp_path / "a"), str(tmp_path / "b" / "results.json"),
+                                 "--goals", "0.95,1.5", "0.95,2", "0.99,3", "--out", str(tmp_path / "out")])
+    rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]] for line in text.splitlines()
+            if line.startswith("| ") and "method" not in line}
+    assert rows["noaccel"][0] == "1.0K (3) [1/2]"  # seed 1 is fast enough but fails the success bar
+    assert rows["noaccel"][1] == "N/A [0/2]"
+    assert rows["speedaug"][1] == "0.0K (0) [1/1]"  # x2 at the pre-trained point already
+    assert rows["speedaug"][2] == "N/A [0/1]"
+    assert rows["speedaug"][5] == "1.50 ± 0.00"  # path efficiency 6 / 4
+    assert os.path.getsize(tmp_path / "out" / "curves.png") > 0 and (tmp_path / "out" / "report.md").exists()
