@@ -162,3 +162,21 @@ def test_a_crash_while_writing_keeps_the_previous_file(tmp_path):
         raise RuntimeError("killed mid-write")
     assert json.load(open(path)) == {"complete": True}
     assert os.listdir(tmp_path) == ["results.json"]  # no temporary file left behind
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"horizon": 4, "exec_horizon": 6}, "exec_horizon must be in"),
+    ({"finetuned_steps": 30}, "finetuned_steps must be in"),
+    ({"denoiser": "transformer"}, "denoiser must be"),
+    ({"horizon": 5, "exec_horizon": 2, "denoiser": "unet"}, "divisible"),
+])
+def test_policy_settings_are_validated(kwargs, message):
+    with pytest.raises(InputError, match=message):
+        PolicySpec(obs_dim=2, action_dim=2, **kwargs)
+
+
+def test_unknown_method_and_bad_tempo_are_refused():
+    with pytest.raises(InputError, match="unknown method"):
+        pretrain.tempo_range("fast")
+    with pytest.raises(InputError, match="accel needs v >= 1"):
+        pretrain.tempo_range("accel", v=0.5)
