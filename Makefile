@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test test-unit test-envs smoke run bench bench-gpu clean
+.PHONY: install test test-unit smoke run bench bench-gpu clean
 
 install: $(STAMP)
 
@@ -28,8 +28,13 @@ RUN_OUT ?= runs/maze-$(shell date +%Y%m%d-%H%M%S)
 run: install
 	$(PY) experiments/maze_dppo.py --method speedaug noaccel --seeds 2 --iterations 50 --eval-every 10 --out $(RUN_OUT)
 
+# CPU: the XLA fusion-flag benchmark and a CPU-sized throughput table; GPU hosts: make bench-gpu.
 bench: install
 	$(PY) benchmarks/cpu_fusion_flag.py
+	$(PY) benchmarks/run.py --envs 64 --denoisers mlp --out runs/bench_cpu.json
+
+bench-gpu:
+	python3 benchmarks/run.py --out runs/bench_gpu.json
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
