@@ -40,6 +40,7 @@ class MazeConfig:
     damping: float = 0.5
     max_reflection: float = 0.3
     time_limit: int = 64
+    demo_clearance: float = 0.25  # how far the RRT* demos stay from every wall (smaller: corners punish speed)
 
     @property
     def max_step(self) -> float:
@@ -193,7 +194,7 @@ def make_demos(num_demos: int, seed: int = 0, cfg: MazeConfig | None = None, *, 
     demos = []
     for _ in tqdm(range(num_demos), desc="maze RRT* demos", disable=not progress):
         start = rng.uniform(cfg.start_low, cfg.start_high)
-        points = resample(rrt_star(start, cfg, rng), rng.uniform(*step_range))
+        points = resample(rrt_star(start, cfg, rng, margin=cfg.demo_clearance), rng.uniform(*step_range))
         inside = np.flatnonzero(np.linalg.norm(points - goal, axis=1) < cfg.goal_radius)
         points = points[: inside[0] + 1]
         demos.append({"obs": points[:-1].astype(np.float32), "actions": points[1:].astype(np.float32)})
