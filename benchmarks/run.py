@@ -54,7 +54,8 @@ def env_steps_per_second(env, num_envs: int, steps: int = 100, repeats: int = 3)
 
 
 def dppo_loop(spec: PolicySpec, env, norms, num_envs: int, repeats: int = 2) -> dict:
-    cfg = dppo.DPPOConfig(num_envs=num_envs, steps_per_iter=9, minibatch_size=max(450, num_envs * 9 * 10 // 10))
+    # minibatch = a tenth of the iteration's (chunk, denoising step) pairs: 100 updates per iteration at any size
+    cfg = dppo.DPPOConfig(num_envs=num_envs, steps_per_iter=9, minibatch_size=max(450, num_envs * 9))
     init, iterate = dppo.make_finetune(cfg, spec, env, norms)
     state = jax.jit(init)(jax.random.key(0), spec.init(jax.random.key(1)))
     first, warm, _ = timed(jax.jit(iterate), state, repeats=repeats)

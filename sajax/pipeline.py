@@ -343,7 +343,7 @@ def _demospeedup_tempos(ctx: _Context, lanes: list[tuple[str, int]], keys: jax.A
     seeds = sorted({s for m, s in lanes if m == "demospeedup"})
     if not seeds:
         return row_tempo, {}
-    proxy_keys = jax.vmap(lambda k: jax.random.fold_in(k, 2))(jax.vmap(jax.random.key)(jnp.asarray(seeds)))
+    proxy_keys = _lane_keys([("proxy", s) for s in seeds], 2)
     ones = jnp.ones(len(seeds))
     proxy, _ = pretrain.pretrain(ctx.pre_cfg, policy, dataset, proxy_keys, ones, ones, progress=ctx.args.progress,
                                  checkpointer=Checkpointer(os.path.join(ctx.checkpoints, "proxy")))
