@@ -40,7 +40,7 @@ class MazeConfig:
     damping: float = 0.5
     max_reflection: float = 0.3
     time_limit: int = 64
-    demo_clearance: float = 0.25  # how far the RRT* demos stay from every wall (smaller: corners punish speed)
+    demo_clearance: float = 0.08  # how far the RRT* demos stay from every wall: close enough that a x3 tempo hits corners
 
     @property
     def max_step(self) -> float:

@@ -8,6 +8,7 @@ import pytest
 from conftest import maze_task
 
 import sajax  # noqa: F401
+from envs import maze
 from sajax import pipeline
 
 
@@ -17,7 +18,11 @@ def tiny_run(tmp_path_factory):
     cwd = os.getcwd()
     os.chdir(root)  # the default demo file goes under ./runs/demos
     try:
-        task = maze_task()
+        # Wide demo clearance: the pre-trained policy already succeeds, so 8 iterations show the speed-up alone
+        # (at the default 0.08 the first iterations go to fixing clipped corners).
+        wide = dataclasses.replace(maze.default_config(), demo_clearance=0.25)
+        task = dataclasses.replace(maze_task(), make_env=lambda: maze.Maze(wide),
+                                   make_demos=lambda num, seed: maze.make_demos(num, seed, wide))
         task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=1500))
         args = pipeline.Args(method=("noaccel",), seeds=1, iterations=8, eval_every=4, eval_episodes=100, demos=40,
                              out=str(root / "out"), progress=False)
