@@ -2,7 +2,8 @@
 
 A checkpoint is a Composite of ``state`` (any pytree of arrays: params, EMA, optimiser states, env
 states, counters, RNG keys) and ``meta`` (JSON: the host-side record such as evaluation curves and log
-rows). Typed PRNG keys are stored as their raw key data and re-wrapped on restore. Orbax writes each step
+rows). Typed PRNG keys are stored as their raw key data and re-wrapped on restore; zero-size arrays are
+left out and rebuilt from the template. Orbax writes each step
 to a temporary directory and renames it when complete, so a crash never leaves a half checkpoint.
 """
 
@@ -12,6 +13,7 @@ import os
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import orbax.checkpoint as ocp
 
 
@@ -21,6 +23,15 @@ def _is_key(x: Any) -> bool:
 
 def _unwrap_keys(tree: Any) -> Any:
     return jax.tree.map(lambda x: jax.random.key_data(x) if _is_key(x) else x, tree)
+
+
+def _drop_empty(tree: Any) -> Any:
+    """Zero-size arrays (e.g. mjx.Data.act of a scene without actuator state) become None: orbax refuses them."""
+    return jax.tree.map(lambda x: None if getattr(x, "size", 1) == 0 else x, tree)
+
+
+def _refill_empty(restored: Any, like: Any) -> Any:
+    return jax.tree.map(lambda ref, r: jnp.zeros(ref.shape, ref.dtype) if r is None else r, like, restored)
 
 
 def _rewrap_keys(restored: Any, like: Any) -> Any:
@@ -40,7 +51,7 @@ class Checkpointer:
         return self._manager.latest_step()
 
     def save(self, step: int, state: Any, meta: dict) -> None:
-        self._manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(_unwrap_keys(state)),
+        self._manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(_drop_empty(_unwrap_keys(state))),
                                                          meta=ocp.args.JsonSave(meta)))
         self._manager.wait_until_finished()
 
@@ -49,10 +60,11 @@ class Checkpointer:
         step = self.latest_step() if step is None else step
         if step is None:
             raise FileNotFoundError(f"no checkpoint under {self.directory}")
-        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, _unwrap_keys(like))
+        unwrapped = _unwrap_keys(like)
+        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, _drop_empty(unwrapped))
         restored = self._manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract),
                                                                        meta=ocp.args.JsonRestore()))
-        return step, _rewrap_keys(restored["state"], like), restored["meta"]
+        return step, _rewrap_keys(_refill_empty(restored["state"], unwrapped), like), restored["meta"]
 
     def close(self) -> None:
         self._manager.close()
