@@ -75,8 +75,10 @@ PHYSICS_BOUND = 1e6  # any float of the physics or observation beyond this means
 
 
 def healthy(state: State) -> jax.Array:
-    """Whether every float leaf of the physics and the observation is finite and within PHYSICS_BOUND."""
-    leaves = [x for x in jax.tree.leaves((state.physics, state.obs)) if jnp.issubdtype(x.dtype, jnp.floating)]
+    """Whether every float leaf of the physics' vitals and the observation is finite and within PHYSICS_BOUND."""
+    # a physics state may name its ``vitals`` (e.g. qpos and qvel of an mjx.Data, whose solver internals are huge)
+    vitals = getattr(state.physics, "vitals", state.physics)
+    leaves = [x for x in jax.tree.leaves((vitals, state.obs)) if jnp.issubdtype(x.dtype, jnp.floating)]
     return jnp.all(jnp.stack([jnp.all(jnp.abs(x) < PHYSICS_BOUND) for x in leaves]))  # False for NaN too
 
 
