@@ -36,6 +36,7 @@ TASK = pipeline.Task(
     # SpeedTuning: prediction horizon 6 (paper), 1-step backup (paper: Maze), 900 env steps per iteration.
     speedtuning=SpeedTuningConfig(num_envs=50, steps_per_iter=9, backup_steps=1, decay_iters=100),
     speedtuning_horizon=6,
+    num_demos=100,
     demo_path_length=lambda demo: float(np.linalg.norm(demo["actions"] - demo["obs"], axis=1).sum()),
 )
 

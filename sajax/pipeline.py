@@ -50,6 +50,7 @@ class Task:
     speedtuning: SpeedTuningConfig = SpeedTuningConfig()
     speedtuning_horizon: int = 32  # SpeedTuning's prediction horizon (paper: 6 for the maze, 32 otherwise)
     demo_path_length: Callable[[dict], float] | None = None  # the reference of path efficiency, per demo
+    num_demos: int = 200  # demos generated when the demo file is missing (SPEC §5)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,8 +78,8 @@ class Args:
     """gradient steps of pre-training (task default if unset)"""
     denoiser: Literal["unet", "mlp"] | None = None
     """noise predictor: the paper's ConditionalUnet1D or an MLP (task default if unset)"""
-    demos: int = 100
-    """demonstrations to generate when the demo file is missing"""
+    demos: int | None = None
+    """demonstrations to generate when the demo file is missing (task default if unset)"""
     demo_file: str | None = None
     """your robomimic-layout HDF5 file; by default runs/demos/<task>.hdf5, generated when missing"""
     out: str = "runs/experiment"
@@ -109,7 +110,7 @@ class Args:
 def load_or_make_demos(task: Task, args: Args) -> list:
     path = args.demo_file or os.path.join("runs", "demos", f"{task.name}.hdf5")
     if not os.path.exists(path) and args.demo_file is None:
-        demos = task.make_demos(args.demos, 0)
+        demos = task.make_demos(args.demos or task.num_demos, 0)
         data.save_demos(path, demos, task.obs_keys, task.obs_splits, {"env_name": task.name})
     demos = data.load_demos(path, task.obs_keys)
     env = task.make_env()
@@ -378,6 +379,16 @@ def resumed_args(args: Args) -> Args:
     saved.update(out=args.resume, resume=None, iterations=args.iterations, eval_every=args.eval_every,
                  progress=args.progress, method=tuple(saved["method"]))
     return Args(**saved)
+
+
+def load_task(path: str) -> Task:
+    """The ``TASK`` of an experiment file (e.g. experiments/lift_dppo.py), for tests, benchmarks and notebooks."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(os.path.splitext(os.path.basename(path))[0], path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.TASK
 
 
 def main(task: Task, argv: Sequence[str] | None = None) -> dict:
