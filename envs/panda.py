@@ -1,0 +1,194 @@
+"""The Franka Panda in MJX: scene assembly, robosuite's OSC_POSE controller in absolute mode, and the gripper.
+
+Shapes:
+    nq, nv  the scene's position / velocity sizes (the robot's 7 arm + 2 finger joints come first)
+    J       (6, 7) end-effector Jacobian of the arm joints: rows 0-2 linear, 3-5 angular
+    action  (7,) absolute target pose in the world frame: position (3), axis-angle (3), gripper (+1 close, -1 open)
+
+One control step (20 Hz) holds the action's target and runs ``substeps`` physics steps; each substep
+recomputes the OSC torques from the current state (as robosuite does), ramps the gripper by
+``gripper_speed`` toward the command, and advances MJX by one timestep. The torques come from the same
+forward pass that the physics step uses (position and velocity stages once per substep), so adding the
+controller costs only its own 7 x 7 algebra.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import xml.etree.ElementTree as ET
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from flax import struct
+from mujoco import mjx
+
+from envs import rotations
+
+ASSETS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets")
+ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
+FINGER_JOINTS = ("finger_left", "finger_right")
+FINGER_OPEN = 0.04  # m, each finger's opening at a fully open gripper
+HOME_QPOS = (0.0, math.pi / 16, 0.0, -math.pi / 2 - math.pi / 3, 0.0, math.pi - 0.2, math.pi / 4)
+
+
+@dataclasses.dataclass(frozen=True)
+class PandaConfig:
+    base_pos: tuple[float, float, float] = (-0.56, 0.0, 0.912)  # link0 on robosuite's mount
+    home_qpos: tuple[float, ...] = HOME_QPOS
+    joint_noise: float = 0.02  # rad, Gaussian, per joint at reset
+    kp: float = 150.0  # OSC stiffness, position and orientation
+    damping_ratio: float = 1.0  # kd = 2 sqrt(kp) damping_ratio
+    nullspace_kp: float = 10.0  # pull toward the episode's initial joints, critically damped
+    substeps: int = 25  # physics steps per control step: 0.05 s at the 0.002 s timestep
+    gripper_speed: float = 0.01  # change of the normalised gripper command per substep
+
+
+def load_scene(task_xml: str, base_pos: tuple[float, float, float]) -> mujoco.MjModel:
+    """The Panda of assets/panda.xml with a task's scene (a MJCF path) merged in and link0 moved to ``base_pos``."""
+    robot = ET.parse(os.path.join(ASSETS, "panda.xml")).getroot()
+    task = ET.parse(task_xml).getroot()
+    for section in task:
+        target = robot.find(section.tag)
+        if target is None:
+            robot.append(section)
+        else:
+            target.extend(list(section))
+    robot.find(".//body[@name='link0']").set("pos", " ".join(f"{x:g}" for x in base_pos))
+    return mujoco.MjModel.from_xml_string(ET.tostring(robot, encoding="unicode"))
+
+
+@struct.dataclass
+class PandaPhysics:
+    """Everything that evolves in a Panda scene: the MJX data plus the controller's own state."""
+
+    data: mjx.Data
+    grip: jax.Array  # () float32, the normalised gripper command in [-1, 1], +1 closed
+    rest_qpos: jax.Array  # (7,) the episode's initial arm joints: the nullspace target
+    geom_size: jax.Array  # (ngeom, 3) this episode's geom sizes (tasks randomise object sizes)
+
+    @property
+    def vitals(self) -> tuple[jax.Array, ...]:
+        """What the divergence guard checks: constraint internals of mjx.Data are legitimately huge."""
+        return self.data.qpos, self.data.qvel
+
+
+class Panda:
+    """The robot inside one compiled scene: indices, the controller and the control step."""
+
+    def __init__(self, model: mujoco.MjModel, cfg: PandaConfig | None = None):
+        self.cfg = cfg or PandaConfig()
+        self.mj_model = model
+        self.model = mjx.put_model(model)
+        joint = lambda name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)  # noqa: E731
+        self.arm_qpos = np.array([model.jnt_qposadr[joint(n)] for n in ARM_JOINTS])
+        self.arm_dofs = np.array([model.jnt_dofadr[joint(n)] for n in ARM_JOINTS])
+        self.finger_qpos = np.array([model.jnt_qposadr[joint(n)] for n in FINGER_JOINTS])
+        if not np.array_equal(self.arm_dofs, np.arange(7)):
+            raise ValueError("the Panda's arm joints must be the scene's first 7 dofs (load_scene keeps them first)")
+        self.eef_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "eef")
+        self.hand_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "hand")
+        self.torque_limit = jnp.asarray(model.actuator_ctrlrange[:7, 1], jnp.float32)
+        self.home_quat = self._home_quat()
+
+    def _home_quat(self) -> np.ndarray:
+        """The hand's world orientation (w, x, y, z) at the home joints: gripper pointing down."""
+        data = mujoco.MjData(self.mj_model)
+        data.qpos[self.arm_qpos] = self.cfg.home_qpos
+        mujoco.mj_kinematics(self.mj_model, data)
+        return data.xquat[self.hand_body].astype(np.float32).copy()
+
+    # --- state ---------------------------------------------------------------------------------------------
+
+    def reset(self, key: jax.Array, qpos: jax.Array) -> PandaPhysics:
+        """Home joints plus noise, open gripper; ``qpos`` (nq,) carries the task's object poses."""
+        noise = self.cfg.joint_noise * jax.random.normal(key, (7,), jnp.float32)
+        arm = jnp.asarray(self.cfg.home_qpos, jnp.float32) + noise
+        qpos = qpos.at[self.arm_qpos].set(arm).at[self.finger_qpos].set(FINGER_OPEN)
+        data = mjx.make_data(self.model).replace(qpos=qpos)
+        data = mjx.kinematics(self.model, data)
+        return PandaPhysics(data=data, grip=jnp.float32(-1.0), rest_qpos=arm,
+                            geom_size=jnp.asarray(self.mj_model.geom_size, jnp.float32))
+
+    def eef_pos(self, physics: PandaPhysics) -> jax.Array:
+        return physics.data.site_xpos[self.eef_site]
+
+    def eef_quat(self, physics: PandaPhysics) -> jax.Array:
+        """(w, x, y, z); the eef site shares the hand's orientation."""
+        return physics.data.xquat[self.hand_body]
+
+    def gripper_qpos(self, physics: PandaPhysics) -> jax.Array:
+        """Finger positions in robosuite's sign convention (left opening, minus right opening)."""
+        q = physics.data.qpos[self.finger_qpos]
+        return jnp.stack([q[0], -q[1]])
+
+    def robot_obs(self, physics: PandaPhysics) -> jax.Array:
+        """robomimic's robot0_eef_pos (3), robot0_eef_quat (4, xyzw), robot0_gripper_qpos (2)."""
+        return jnp.concatenate([self.eef_pos(physics), rotations.wxyz_to_xyzw(self.eef_quat(physics)),
+                                self.gripper_qpos(physics)])
+
+    # --- control ---------------------------------------------------------------------------------------------
+
+    def osc_torques(self, model: mjx.Model, data: mjx.Data, target_pos: jax.Array, target_rot: jax.Array,
+                    rest_qpos: jax.Array) -> jax.Array:
+        """robosuite's OSC_POSE (absolute, decoupled position / orientation) plus nullspace pull and bias forces.
+
+        ``data`` must hold this state's position and velocity stages (kinematics, mass matrix, qfrc_bias).
+        """
+        cfg, arm = self.cfg, self.arm_dofs
+        kd = 2.0 * math.sqrt(cfg.kp) * cfg.damping_ratio
+        jacp, jacr = mjx.jac(model, data, data.site_xpos[self.eef_site], self.hand_body)
+        jac = jnp.concatenate([jacp[arm].T, jacr[arm].T])  # (6, 7)
+        mass = mjx.full_m(model, data)[arm][:, arm]
+        mass_inv = jnp.linalg.inv(mass)
+        qvel = data.qvel[arm]
+        twist = jac @ qvel
+        force = cfg.kp * (target_pos - data.site_xpos[self.eef_site]) - kd * twist[:3]
+        torque = cfg.kp * rotations.orientation_error(target_rot, data.site_xmat[self.eef_site]) - kd * twist[3:]
+        # operational-space inertias: inverse of J M^-1 J^T, per block (decoupled) and whole (for the nullspace)
+        lam = lambda j: jnp.linalg.inv(j @ mass_inv @ j.T)  # noqa: E731
+        wrench = jnp.concatenate([lam(jac[:3]) @ force, lam(jac[3:]) @ torque])
+        jbar = mass_inv @ jac.T @ lam(jac)
+        nullspace = jnp.eye(7) - jac.T @ jbar.T
+        null_kd = 2.0 * math.sqrt(cfg.nullspace_kp)
+        pull = mass @ (cfg.nullspace_kp * (rest_qpos - data.qpos[self.arm_qpos]) - null_kd * qvel)
+        torques = jac.T @ wrench + nullspace @ pull + data.qfrc_bias[arm]
+        return jnp.clip(torques, -self.torque_limit, self.torque_limit)
+
+    def control_step(self, physics: PandaPhysics, action: jax.Array) -> PandaPhysics:
+        """One 20 Hz step toward the absolute target pose ``action`` (7,)."""
+        model = self.model.replace(geom_size=physics.geom_size)
+        target_pos = action[:3]
+        target_rot = rotations.axis_angle_to_mat(action[3:6])
+        command = jnp.sign(action[6])
+
+        def substep(carry, _):
+            data, grip = carry
+            data = mjx.fwd_velocity(model, mjx.fwd_position(model, data))
+            torques = self.osc_torques(model, data, target_pos, target_rot, physics.rest_qpos)
+            grip = jnp.clip(grip + self.cfg.gripper_speed * command, -1.0, 1.0)
+            fingers = jnp.full((2,), 0.5 * FINGER_OPEN, jnp.float32) * (1.0 - grip)
+            data = data.replace(ctrl=jnp.concatenate([torques, fingers]))
+            data = mjx.solve(model, mjx.fwd_acceleration(model, mjx.fwd_actuation(model, data)))
+            return (integrate(model, data), grip), None
+
+        (data, grip), _ = jax.lax.scan(substep, (physics.data, physics.grip), None, length=self.cfg.substeps)
+        return physics.replace(data=data, grip=grip)
+
+    def raw_physics_step(self, physics: PandaPhysics) -> PandaPhysics:
+        """``substeps`` plain ``mjx.step`` calls with the controls held: the physics ceiling for benchmarks."""
+        model = self.model.replace(geom_size=physics.geom_size)
+        data, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), physics.data, None, length=self.cfg.substeps)
+        return physics.replace(data=data)
+
+
+def integrate(model: mjx.Model, data: mjx.Data) -> mjx.Data:
+    """The integrator that ``mjx.step`` would pick for this model."""
+    if model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
+        return mjx.implicit(model, data)
+    if model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER:
+        return mjx.euler(model, data)
+    raise ValueError(f"unsupported integrator {model.opt.integrator}")

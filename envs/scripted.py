@@ -1,0 +1,117 @@
+"""Scripted demonstrators for the Panda tasks: smooth waypoint plans played through the env, vmapped.
+
+Shapes:
+    W   waypoints of a plan;  N demos recorded together;  T max steps of a recording
+    A plan holds eef positions (W, 3), orientations (W, 4, w-x-y-z), the gripper command used while moving
+    toward each waypoint (W,) and the control step at which each is reached (W,); waypoint 0 is the start.
+
+Between waypoints the target follows a minimum-jerk profile (position lerp, orientation slerp), so demos
+start and stop gently, as a careful human teleoperator's do. A task supplies ``plan(key, state, speed)``;
+``speed`` divides every duration except those the physics bounds (the gripper's closing time), so
+``speed=3`` shows how fast the same motion can physically be done.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from envs import rotations
+from envs.core import Env, State
+
+
+@struct.dataclass
+class Plan:
+    pos: jax.Array  # (W, 3)
+    quat: jax.Array  # (W, 4), all in one hemisphere so that slerp and axis-angle stay continuous
+    grip: jax.Array  # (W,) +1 close, -1 open, while moving toward waypoint w
+    arrive: jax.Array  # (W,) float32 control step at which waypoint w is reached, non-decreasing, arrive[0] = 0
+
+
+def min_jerk(s: jax.Array) -> jax.Array:
+    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+def target_at(plan: Plan, t: jax.Array) -> jax.Array:
+    """The absolute action (7,) the plan asks for at (fractional) control step ``t``; the last pose is held."""
+    last = plan.arrive.shape[0] - 1
+    i = jnp.clip(jnp.searchsorted(plan.arrive, t, side="right"), 1, last)
+    t0, t1 = plan.arrive[i - 1], plan.arrive[i]
+    s = min_jerk(jnp.clip((t - t0) / jnp.maximum(t1 - t0, 1e-6), 0.0, 1.0))
+    pos = plan.pos[i - 1] + s * (plan.pos[i] - plan.pos[i - 1])
+    quat = rotations.slerp(plan.quat[i - 1], plan.quat[i], s)
+    grip = jnp.where(t >= plan.arrive[last], plan.grip[last], plan.grip[i])
+    return jnp.concatenate([pos, rotations.quat_to_axis_angle(quat), grip[None]])
+
+
+def same_hemisphere(q: jax.Array, reference: jax.Array) -> jax.Array:
+    return jnp.where(jnp.sum(q * reference, axis=-1, keepdims=True) < 0, -q, q)
+
+
+def arrivals(durations: jax.Array) -> jax.Array:
+    """Waypoint arrival steps from the durations (W - 1,) of the segments between them."""
+    return jnp.concatenate([jnp.zeros((1,), jnp.float32), jnp.cumsum(durations)])
+
+
+PlanFn = Callable[[jax.Array, State, float], Plan]
+
+
+def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0):
+    """A jitted ``record(keys (N,)) -> (obs (N, T, Do), actions (N, T, A), success (N,), length (N,))``.
+
+    Each demo is played from its own reset; obs[t] is what the demonstrator saw before actions[t], and the
+    recording stops (is padded with the last step) once the episode succeeds.
+    """
+
+    def one(key: jax.Array):
+        reset_key, plan_key = jax.random.split(key)
+        state = env.reset(reset_key)
+        p = plan(plan_key, state, speed)
+
+        def tick(carry, t):
+            state, finished = carry
+            action = target_at(p, t.astype(jnp.float32) + 1.0)  # where the robot should be after this step
+            stepped = env.step(state, action)
+            state = jax.tree.map(lambda a, b: jnp.where(finished, a, b), state, stepped)
+            return (state, finished | stepped.done), (state.obs, action, finished)
+
+        start = (state, jnp.bool_(False))
+        (final, succeeded), (obs, actions, was_finished) = jax.lax.scan(tick, start, jnp.arange(max_steps))
+        seen = jnp.concatenate([state.obs[None], obs[:-1]])  # the observation before each action
+        length = jnp.sum(~was_finished).astype(jnp.int32)
+        return seen, actions, succeeded, length
+
+    return jax.jit(jax.vmap(one))
+
+
+def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_steps: int = 120, batch: int = 50,
+               speed: float = 1.0, progress: bool = True, min_success: float = 0.5) -> tuple[list[dict], dict]:
+    """``num_demos`` successful demos [{"obs": (T, Do), "actions": (T, A)}] and the demonstrator's statistics.
+
+    Failed episodes are discarded (success-filtered demos, as robomimic's); a demonstrator that fails more
+    often than ``1 - min_success`` is broken and raises instead of looping for long.
+    """
+    from tqdm.auto import tqdm
+
+    record = make_recorder(env, plan, max_steps, speed)
+    key = jax.random.PRNGKey(seed)
+    demos, tried, succeeded = [], 0, 0
+    with tqdm(total=num_demos, desc="scripted demos", disable=not progress) as bar:
+        while len(demos) < num_demos:
+            key, batch_key = jax.random.split(key)
+            obs, actions, success, length = jax.device_get(record(jax.random.split(batch_key, batch)))
+            tried, succeeded = tried + batch, succeeded + int(success.sum())
+            for i in np.flatnonzero(success)[: num_demos - len(demos)]:
+                demos.append({"obs": np.asarray(obs[i, : length[i]], np.float32),
+                              "actions": np.asarray(actions[i, : length[i]], np.float32)})
+            bar.update(min(int(success.sum()), bar.total - bar.n))
+            if succeeded < min_success * tried:
+                raise RuntimeError(f"the scripted demonstrator succeeded in {succeeded} of {tried} episodes")
+    lengths = np.array([len(d["actions"]) for d in demos])
+    stats = {"tried": tried, "success_rate": succeeded / tried,
+             "mean_length": float(lengths.mean()), "min_length": int(lengths.min()), "max_length": int(lengths.max())}
+    return demos, stats

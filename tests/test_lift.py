@@ -1,0 +1,151 @@
+"""The Panda, its OSC controller and gripper, the Lift port and its scripted demonstrator (CPU-sized)."""
+
+import functools
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import sajax  # noqa: F401
+from envs import lift, rotations, scripted
+from envs.core import step_chunk
+from sajax import data
+
+NUM = 4  # envs per batch: every jitted function below compiles once for this size
+
+
+@pytest.fixture(scope="module")
+def env():
+    return lift.Lift()
+
+
+@pytest.fixture(scope="module")
+def batch(env):
+    reset = jax.jit(jax.vmap(env.reset))
+    step = jax.jit(jax.vmap(env.step))
+    return reset(jax.random.split(jax.random.PRNGKey(0), NUM)), step
+
+
+def hold_action(env, states, gripper):
+    """Stay where the eef is, pointing down, with the gripper command given."""
+    down = rotations.quat_to_axis_angle(jnp.asarray(env.robot.home_quat))
+    return jnp.concatenate([states.obs[:, 10:13], jnp.broadcast_to(down, (NUM, 3)), jnp.full((NUM, 1), gripper)], axis=1)
+
+
+def test_reset_matches_robosuite_lift(env, batch):
+    states, _ = batch
+    obs = np.asarray(states.obs)
+    assert obs.shape == (NUM, 19) and np.isfinite(obs).all()
+    half = np.asarray(states.physics.geom_size[:, env.cube_geom])
+    assert ((half >= 0.020) & (half <= 0.022)).all()
+    cube = obs[:, :3]
+    assert (np.abs(cube[:, :2]) <= 0.03).all()
+    np.testing.assert_allclose(cube[:, 2], 0.80 + half[:, 2], atol=1e-6)  # resting on the table top
+    np.testing.assert_allclose(np.linalg.norm(obs[:, 3:7], axis=1), 1.0, atol=1e-5)
+    np.testing.assert_allclose(obs[:, 7:10], obs[:, 10:13] - cube, atol=1e-6)  # gripper_to_cube = eef - cube
+    np.testing.assert_allclose(obs[:, 17:19], [[0.04, -0.04]] * NUM, atol=1e-6)  # open gripper
+    assert len(set(np.round(half[:, 0], 6))) == NUM, "cube sizes are drawn per episode"
+
+
+def test_osc_reaches_random_targets(env, batch):
+    states, step = batch
+    key_pos, key_yaw = jax.random.split(jax.random.PRNGKey(1))
+    target_pos = states.obs[:, 10:13] + jax.random.uniform(key_pos, (NUM, 3), minval=-0.1, maxval=0.1)
+    yaw = jax.random.uniform(key_yaw, (NUM,), minval=-0.4, maxval=0.4)
+    target_quat = rotations.quat_mul(rotations.yaw_quat(yaw), jnp.asarray(env.robot.home_quat))
+    action = jnp.concatenate([target_pos, rotations.quat_to_axis_angle(target_quat), -jnp.ones((NUM, 1))], axis=1)
+    for _ in range(30):  # 1.5 s
+        states = step(states, action)
+    assert np.isfinite(np.asarray(states.physics.data.qpos)).all()
+    pos_error = np.linalg.norm(np.asarray(states.obs[:, 10:13] - target_pos), axis=1)
+    assert (pos_error < 0.01).all(), pos_error
+    reached = rotations.xyzw_to_wxyz(states.obs[:, 13:17])
+    angle = 2 * np.arccos(np.clip(np.abs(np.sum(np.asarray(reached * target_quat), axis=1)), 0, 1))
+    assert (angle < 0.05).all(), angle
+
+
+def test_gripper_ramps_and_closes(env, batch):
+    states, step = batch
+    hold = hold_action(env, states, 1.0)
+    states = step(states, hold)
+    # 0.01 per substep, 25 substeps per control step
+    np.testing.assert_allclose(np.asarray(states.physics.grip), -1.0 + 25 * 0.01, atol=1e-5)
+    for _ in range(9):
+        states = step(states, hold)
+    np.testing.assert_allclose(np.asarray(states.physics.grip), 1.0)
+    assert (np.asarray(states.obs[:, 17]) < 0.005).all(), "an empty gripper closes fully"
+
+
+def test_lifted_cube_succeeds_and_ends_the_episode(env, batch):
+    states, step = batch
+    data_ = states.physics.data
+    qpos = data_.qpos.at[:, env.cube_qpos + 2].set(0.95)  # the cube held high: any step now sees z > 0.84
+    states = states.replace(physics=states.physics.replace(data=data_.replace(qpos=qpos, qvel=jnp.zeros_like(data_.qvel))))
+    stepped = step(states, hold_action(env, states, -1.0))
+    assert np.asarray(stepped.done).all() and (np.asarray(stepped.reward) == 1.0).all()
+
+
+def test_step_chunk_auto_resets_a_lift_episode(env, batch):
+    states, _ = batch
+    chunk = jax.jit(jax.vmap(functools.partial(step_chunk, env)))
+    actions = jnp.broadcast_to(hold_action(env, states, -1.0)[:, None], (NUM, 2, 7))
+    short = states.replace(steps=jnp.full((NUM,), env.time_limit - 1, jnp.int32))
+    after, outcome = chunk(short, actions)
+    assert np.asarray(outcome.truncated).all() and (np.asarray(outcome.env_steps) == 1).all()
+    assert (np.asarray(after.steps) == 0).all()
+    assert not np.asarray(outcome.diverged).any()
+
+
+@pytest.fixture(scope="module")
+def demos(env):
+    return scripted.make_demos(env, functools.partial(lift.demo_plan, env), 6, seed=0, max_steps=100, batch=6,
+                               progress=False)
+
+
+def test_scripted_demos_succeed_and_are_smooth(env, demos, tmp_path):
+    demos, stats = demos
+    assert stats["success_rate"] >= 0.95, stats
+    assert 35 <= stats["mean_length"] <= 60, stats  # robomimic's proficient-human Lift demos: ~48 steps
+    for demo in demos:
+        assert demo["obs"].shape == (len(demo["actions"]), 19) and demo["actions"].shape[1] == 7
+        jumps = np.abs(np.diff(demo["actions"][:, :6], axis=0)).max()
+        assert jumps < 0.3, "targets move smoothly: an axis-angle sign flip near pi would jump by ~6"
+        assert demo["obs"][-1, 2] <= 0.84 < demo["obs"][-1, 2] + 0.02  # recorded up to the step that lifts it
+    path = str(tmp_path / "lift.hdf5")
+    data.save_demos(path, demos, lift.OBS_KEYS, lift.OBS_SPLITS, {"env_name": "lift"})
+    loaded = data.load_demos(path, lift.OBS_KEYS)
+    np.testing.assert_array_equal(loaded[0]["obs"], demos[0]["obs"])
+
+
+
+@pytest.mark.slow
+def test_lift_experiment_runs_end_to_end(tmp_path, monkeypatch):
+    """experiments/lift_dppo.py's task at a CPU size: demos -> pre-training -> DPPO -> evaluation -> files."""
+    import dataclasses
+    import json
+
+    from conftest import experiment_task
+
+    from sajax import dppo, pipeline, pretrain
+
+    monkeypatch.chdir(tmp_path)
+    short = dataclasses.replace(lift.default_config(), time_limit=40)
+    task = experiment_task("lift")
+    task = dataclasses.replace(
+        task, make_env=lambda: lift.Lift(short),
+        policy=dataclasses.replace(task.policy, denoiser="mlp", mlp_hidden=(32, 32)),
+        pretrain=pretrain.PretrainConfig(steps=100, steps_per_call=50, batch_size=32),
+        dppo=dppo.DPPOConfig(num_envs=4, steps_per_iter=2, minibatch_size=32, epochs=1))
+    args = pipeline.Args(method=("speedaug", "noaccel"), seeds=1, iterations=2, eval_every=1, eval_episodes=4,
+                         demos=4, out=str(tmp_path / "out"), progress=False)
+    results = pipeline.run(task, args)
+    assert os.path.getsize(tmp_path / "runs" / "demos" / "lift.hdf5") > 0
+    saved = json.load(open(tmp_path / "out" / "results.json"))
+    for method in ("speedaug", "noaccel"):
+        curve = saved["runs"][method][0]["curve"]
+        assert [p["iteration"] for p in curve] == [0, 1, 2]
+        assert curve[-1]["env_steps"] == 2 * 4 * 2 * 8  # iterations x envs x chunks x executed actions
+        assert 0.0 <= curve[-1]["success_rate"] <= 1.0
+    assert results["runs"]["speedaug"][0]["final"]["diverged_chunks"] == 0
