@@ -1,27 +1,52 @@
-"""Throughput of every registered task: env control steps/s, the DPPO loop, pre-training; one JSON + a table.
+"""Throughput of every task: env control steps/s, raw physics, the DPPO loop, pre-training; one JSON + a table.
 
-    python benchmarks/run.py --out runs/bench.json                 # GPU: 1k / 4k / 16k envs
+    python benchmarks/run.py --out runs/bench.json                 # GPU: 1k / 4k / 16k envs, every task
+    python benchmarks/run.py --tasks lift --envs 4096 --denoisers unet
     python benchmarks/run.py --envs 64 --denoisers mlp --out runs/bench_cpu.json   # CPU-sized
 
-Compile time is measured apart from run time (first call vs the warm calls). Tasks so far: the maze
-(its "raw physics" is the env step itself: no simulator sits under it). Robot tasks join as they land.
+Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
+the env count changes, and the minibatch grows with it so that an iteration keeps >= 100 updates' worth of
+data per minibatch (reported). Compile time is measured apart from run time (first call vs warm calls).
+Robot tasks also report the raw MJX physics of the same scene (``mjx.step`` x substeps, controls held):
+the ceiling their env step can approach.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
-from envs import maze
-from sajax import data, dppo, pretrain
+from envs import rotations
+from sajax import data, dppo, pipeline, pretrain
 from sajax.io import write_json
-from sajax.policy import PolicySpec
 from sajax.rollout import Normalisers
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def maze_action(env, state, key):
+    """A random absolute target anywhere in the maze."""
+    return jax.random.uniform(key, (env.action_size,), minval=0.0, maxval=env.cfg.width)
+
+
+def robot_action(env, state, key):
+    """A random target within 5 cm of the eef, gripper pointing down, random gripper command."""
+    pos_key, grip_key = jax.random.split(key)
+    eef = env.robot.eef_pos(state.physics)
+    down = rotations.quat_to_axis_angle(jnp.asarray(env.robot.home_quat))
+    grip = jnp.where(jax.random.bernoulli(grip_key), 1.0, -1.0)[None]
+    return jnp.concatenate([eef + jax.random.uniform(pos_key, (3,), minval=-0.05, maxval=0.05), down, grip])
+
+
+# env steps per jitted call (a lax.scan), and how to draw actions that keep the env busy
+BENCH = {"maze": {"steps": 100, "action": maze_action}, "lift": {"steps": 10, "action": robot_action}}
 
 
 def timed(fn, *args, repeats: int):
@@ -36,32 +61,50 @@ def timed(fn, *args, repeats: int):
     return first, (time.perf_counter() - start) / repeats, out
 
 
-def env_steps_per_second(env, num_envs: int, steps: int = 100, repeats: int = 3) -> dict:
-    """Random absolute targets; ``steps`` env steps per jitted call (a lax.scan)."""
-    state = jax.vmap(env.reset)(jax.random.split(jax.random.key(0), num_envs))
+def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int = 3) -> dict:
+    """Control steps/s of the env, and of the raw physics under it where it has a robot."""
+    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), num_envs))
 
-    @jax.jit
-    def run(state):
-        def one(state, key):
-            action = jax.random.uniform(key, (num_envs, env.action_size), minval=0.0, maxval=3.0)
-            return jax.vmap(env.step)(state, action), None
+    def scan(step):
+        @jax.jit
+        def run(state):
+            def one(state, key):
+                keys = jax.random.split(key, num_envs)
+                return jax.vmap(step)(state, keys), None
 
-        state, _ = jax.lax.scan(one, state, jax.random.split(state.key[0], steps))
-        return (state,)
+            state, _ = jax.lax.scan(one, state, jax.random.split(state.key[0], steps))
+            return (state,)
 
-    first, warm, _ = timed(run, state, repeats=repeats)
-    return {"envs": num_envs, "compile_s": first - warm, "steps_per_s": num_envs * steps / warm}
+        first, warm, _ = timed(run, state, repeats=repeats)
+        return first - warm, num_envs * steps / warm
+
+    compile_s, rate = scan(lambda s, k: env.step(s, action_fn(env, s, k)))
+    row = {"envs": num_envs, "compile_s": compile_s, "steps_per_s": rate}
+    if hasattr(env, "robot"):
+        raw_compile, raw_rate = scan(lambda s, k: s.replace(physics=env.robot.raw_physics_step(s.physics)))
+        row.update(raw_compile_s=raw_compile, raw_steps_per_s=raw_rate, env_over_raw=rate / raw_rate)
+    return row
 
 
-def dppo_loop(spec: PolicySpec, env, norms, num_envs: int, repeats: int = 2) -> dict:
-    # minibatch = a tenth of the iteration's (chunk, denoising step) pairs: 100 updates per iteration at any size
-    cfg = dppo.DPPOConfig(num_envs=num_envs, steps_per_iter=9, minibatch_size=max(450, num_envs * 9))
+def dppo_loop(task: pipeline.Task, spec, env, norms, num_envs: int, repeats: int = 2) -> dict:
+    cfg = dataclasses.replace(task.dppo, num_envs=num_envs)
+    pairs = num_envs * cfg.steps_per_iter * spec.finetuned_steps
+    cfg = dataclasses.replace(cfg, minibatch_size=max(cfg.minibatch_size, pairs // 10))
     init, iterate = dppo.make_finetune(cfg, spec, env, norms)
     state = jax.jit(init)(jax.random.key(0), spec.init(jax.random.key(1)))
     first, warm, _ = timed(jax.jit(iterate), state, repeats=repeats)
     env_steps = num_envs * cfg.steps_per_iter * spec.exec_horizon
     return {"envs": num_envs, "compile_s": first - warm, "iteration_s": warm, "env_steps_per_s": env_steps / warm,
-            "updates_per_iteration": cfg.epochs * cfg.minibatches(spec.finetuned_steps)}
+            "updates_per_iteration": cfg.epochs * cfg.minibatches(spec.finetuned_steps),
+            "minibatch_size": cfg.minibatch_size}
+
+
+def synthetic_dataset(env, num_demos: int = 20, length: int = 50) -> data.ChunkDataset:
+    """Random demos of the env's sizes: pre-training speed does not depend on what the numbers are."""
+    rng = np.random.default_rng(0)
+    demos = [{"obs": rng.uniform(-1, 1, (length, env.observation_size)).astype(np.float32),
+              "actions": rng.uniform(-1, 1, (length, env.action_size)).astype(np.float32)} for _ in range(num_demos)]
+    return data.ChunkDataset.from_demos(demos)
 
 
 def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> dict:
@@ -76,35 +119,50 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="+", default=list(BENCH), choices=list(BENCH))
     parser.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 16384])
     parser.add_argument("--denoisers", nargs="+", default=["mlp", "unet"], choices=["mlp", "unet"])
+    parser.add_argument("--skip", nargs="*", default=[], choices=["env", "dppo", "pretrain"], help="parts not to run")
     parser.add_argument("--out", default="runs/bench.json")
     args = parser.parse_args()
     device = jax.devices()[0]
-    env = maze.Maze()
-    dataset = data.ChunkDataset.from_demos(maze.make_demos(20, progress=False))
-    norms = Normalisers(dataset.obs_norm, dataset.action_norm)
     results = {"device": getattr(device, "device_kind", str(device)), "platform": device.platform,
                "jax": jax.__version__, "tasks": {}}
-    for denoiser in args.denoisers:
-        spec = PolicySpec(obs_dim=2, action_dim=2, horizon=4, exec_horizon=2, denoiser=denoiser)
-        row = results["tasks"].setdefault("maze", {"env": [env_steps_per_second(env, n) for n in args.envs]})
-        row[f"dppo_{denoiser}"] = [dppo_loop(spec, env, norms, n) for n in args.envs]
-        row[f"pretrain_{denoiser}"] = [pretrain_rate(spec, dataset, s) for s in (1, 4)]
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    write_json(args.out, results)
-    print(f"device: {results['device']} ({results['platform']}), jax {results['jax']}")
-    for task, row in results["tasks"].items():
-        print(f"\n{task}: env steps/s (compile s)")
-        for r in row["env"]:
-            print(f"  {r['envs']:>6} envs  {r['steps_per_s']:>14,.0f}  ({r['compile_s']:.1f})")
+    print(f"device: {results['device']} ({results['platform']}), jax {results['jax']}", flush=True)
+    for name in args.tasks:
+        task = pipeline.load_task(os.path.join(ROOT, "experiments", f"{name}_dppo.py"))
+        env = task.make_env()
+        dataset = synthetic_dataset(env)
+        norms = Normalisers(dataset.obs_norm, dataset.action_norm)
+        row = results["tasks"][name] = {}
+        if "env" not in args.skip:
+            row["env"] = [env_steps_per_second(env, n, BENCH[name]["steps"], BENCH[name]["action"]) for n in args.envs]
+            write_json(args.out, results)  # what is measured so far survives a later crash or timeout
         for denoiser in args.denoisers:
-            print(f"  DPPO loop, {denoiser} denoiser: env steps/s (iteration s, compile s)")
+            spec = dataclasses.replace(task.policy, denoiser=denoiser)
+            if "dppo" not in args.skip:
+                row[f"dppo_{denoiser}"] = [dppo_loop(task, spec, env, norms, n) for n in args.envs]
+            if "pretrain" not in args.skip:
+                row[f"pretrain_{denoiser}"] = [pretrain_rate(spec, dataset, s) for s in (1, 4)]
+            write_json(args.out, results)
+        report(name, row, args.denoisers)
+
+
+def report(name: str, row: dict, denoisers) -> None:
+    print(f"\n{name}: env control steps/s (compile s)" + ("  | raw physics, env / raw" if "raw_steps_per_s" in
+                                                           (row.get("env") or [{}])[0] else ""), flush=True)
+    for r in row.get("env", []):
+        raw = (f"  | {r['raw_steps_per_s']:>12,.0f}  {r['env_over_raw']:.0%}" if "raw_steps_per_s" in r else "")
+        print(f"  {r['envs']:>6} envs  {r['steps_per_s']:>12,.0f}  ({r['compile_s']:.1f}){raw}")
+    for denoiser in denoisers:
+        if f"dppo_{denoiser}" in row:
+            print(f"  DPPO loop, {denoiser} denoiser: env steps/s (iteration s, compile s, updates / iteration)")
             for r in row[f"dppo_{denoiser}"]:
-                print(f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>14,.0f}  ({r['iteration_s']:.3f}, {r['compile_s']:.1f})")
-            for r in row[f"pretrain_{denoiser}"]:
-                print(f"  pre-training x{r['seeds']} seeds: {r['grad_steps_per_s_per_seed']:,.0f} grad steps/s per seed"
-                      f" (compile {r['compile_s']:.1f} s)")
+                print(f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f}, "
+                      f"{r['compile_s']:.1f}, {r['updates_per_iteration']})")
+        for r in row.get(f"pretrain_{denoiser}", []):
+            print(f"  pre-training, {denoiser}, x{r['seeds']} seeds: {r['grad_steps_per_s_per_seed']:,.0f} grad steps/s"
+                  f" per seed (compile {r['compile_s']:.1f} s)")
 
 
 if __name__ == "__main__":
