@@ -26,6 +26,7 @@ import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import rotations
 from sajax import data, dppo, pipeline, pretrain
 from sajax.io import write_json
+from sajax.policy import PolicySpec
 from sajax.rollout import Normalisers
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -46,7 +47,8 @@ def robot_action(env, state, key):
 
 
 # env steps per jitted call (a lax.scan), and how to draw actions that keep the env busy
-BENCH = {"maze": {"steps": 100, "action": maze_action}, "lift": {"steps": 10, "action": robot_action}}
+BENCH = {"maze": {"steps": 100, "action": maze_action}, **{task: {"steps": 10, "action": robot_action}
+                                                           for task in ("lift", "can", "square")}}
 
 
 def timed(fn, *args, repeats: int):

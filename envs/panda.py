@@ -15,6 +15,7 @@ controller costs only its own 7 x 7 algebra.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import xml.etree.ElementTree as ET
@@ -27,6 +28,7 @@ from flax import struct
 from mujoco import mjx
 
 from envs import rotations
+from envs.core import State, finish_step, strongly_typed
 
 ASSETS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets")
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
@@ -104,12 +106,12 @@ class Panda:
     # --- state ---------------------------------------------------------------------------------------------
 
     def reset(self, key: jax.Array, qpos: jax.Array) -> PandaPhysics:
-        """Home joints plus noise, open gripper; ``qpos`` (nq,) carries the task's object poses."""
+        """Home joints plus noise, open gripper; ``qpos`` (nq,) carries the objects' poses. Kinematics are left
+        to the caller (``PandaTask.reset``), which places the objects first."""
         noise = self.cfg.joint_noise * jax.random.normal(key, (7,), jnp.float32)
         arm = jnp.asarray(self.cfg.home_qpos, jnp.float32) + noise
         qpos = qpos.at[self.arm_qpos].set(arm).at[self.finger_qpos].set(FINGER_OPEN)
         data = mjx.make_data(self.model).replace(qpos=qpos)
-        data = mjx.kinematics(self.model, data)
         return PandaPhysics(data=data, grip=jnp.float32(-1.0), rest_qpos=arm,
                             geom_size=jnp.asarray(self.mj_model.geom_size, jnp.float32))
 
@@ -119,6 +121,22 @@ class Panda:
     def eef_quat(self, physics: PandaPhysics) -> jax.Array:
         """(w, x, y, z); the eef site shares the hand's orientation."""
         return physics.data.xquat[self.hand_body]
+
+    def in_eef_frame(self, physics: PandaPhysics, pos: jax.Array, quat: jax.Array) -> jax.Array:
+        """A world pose (pos (3), quat (4, wxyz)) seen from the eef: position (3) and quaternion (4, xyzw)."""
+        eef_inv = rotations.quat_conj(self.eef_quat(physics))
+        rel_pos = rotations.quat_to_mat(eef_inv) @ (pos - self.eef_pos(physics))
+        return jnp.concatenate([rel_pos, rotations.wxyz_to_xyzw(rotations.quat_mul(eef_inv, quat))])
+
+    def grasp_turn(self, axis_yaw: jax.Array, symmetry: float) -> jax.Array:
+        """The turn about z from home that makes the fingers close along world yaw ``axis_yaw``; an object
+        symmetric under turns of ``symmetry`` lets it stay within +- symmetry / 2."""
+        closing = rotations.quat_to_mat(jnp.asarray(self.home_quat))[:, 1]  # the fingers slide along hand y
+        return jnp.mod(axis_yaw - jnp.arctan2(closing[1], closing[0]) + symmetry / 2, symmetry) - symmetry / 2
+
+    def turned_home(self, turn: jax.Array) -> jax.Array:
+        """The home (pointing down) orientation turned about world z."""
+        return rotations.quat_mul(rotations.yaw_quat(turn), jnp.asarray(self.home_quat))
 
     def gripper_qpos(self, physics: PandaPhysics) -> jax.Array:
         """Finger positions in robosuite's sign convention (left opening, minus right opening)."""
@@ -192,3 +210,72 @@ def integrate(model: mjx.Model, data: mjx.Data) -> mjx.Data:
     if model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER:
         return mjx.euler(model, data)
     raise ValueError(f"unsupported integrator {model.opt.integrator}")
+
+
+class PandaTask:
+    """What Lift, Can and Square share: one free object on a scene with the Panda, sparse success.
+
+    A subclass names its scene (``scene``, a file in assets/) and object body (``object_name``) and defines
+    ``place(key, physics) -> physics`` (the object's start; ``physics`` has the robot reset),
+    ``object_obs(physics)`` (robomimic's "object" key) and ``success(physics)``. Observations are the object
+    key followed by the robot's (eef pos, eef quat xyzw, gripper qpos). Pure reset / step; vmap for batches.
+    """
+
+    scene: str
+    object_name: str
+    action_size = 7
+
+    def __init__(self, cfg):
+        self.cfg = cfg
+        self.time_limit = cfg.time_limit
+        model = load_scene(os.path.join(ASSETS, self.scene), cfg.panda.base_pos)
+        self.robot = Panda(model, cfg.panda)
+        self.object_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, self.object_name)
+        joint = model.body_jntadr[self.object_body]
+        self.object_qpos = int(model.jnt_qposadr[joint])
+        self.qpos0 = jnp.asarray(model.qpos0, jnp.float32)
+
+    @functools.cached_property
+    def observation_size(self) -> int:
+        return int(jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[0])
+
+    def place(self, key: jax.Array, physics: PandaPhysics) -> PandaPhysics:
+        raise NotImplementedError
+
+    def object_obs(self, physics: PandaPhysics) -> jax.Array:
+        raise NotImplementedError
+
+    def success(self, physics: PandaPhysics) -> jax.Array:
+        raise NotImplementedError
+
+    def with_object_pose(self, physics: PandaPhysics, pos: jax.Array, quat: jax.Array) -> PandaPhysics:
+        qpos = physics.data.qpos.at[self.object_qpos:self.object_qpos + 7].set(jnp.concatenate([pos, quat]))
+        return physics.replace(data=physics.data.replace(qpos=qpos))
+
+    def object_pose(self, physics: PandaPhysics) -> tuple[jax.Array, jax.Array]:
+        """World position (3) and quaternion (4, wxyz) of the object."""
+        return physics.data.xpos[self.object_body], physics.data.xquat[self.object_body]
+
+    def object_in_eef(self, physics: PandaPhysics) -> jax.Array:
+        """Object pos, quat (xyzw), and its pose in the eef frame: the 14-D object key of Can and Square."""
+        pos, quat = self.object_pose(physics)
+        return jnp.concatenate([pos, rotations.wxyz_to_xyzw(quat), self.robot.in_eef_frame(physics, pos, quat)])
+
+    def released(self, physics: PandaPhysics, distance: float = 0.0424) -> jax.Array:
+        """robosuite's "not grasped" test for Can and Square: the eef farther than ``distance`` from the object."""
+        return jnp.linalg.norm(self.robot.eef_pos(physics) - self.object_pose(physics)[0]) > distance
+
+    def observe(self, physics: PandaPhysics) -> jax.Array:
+        return jnp.concatenate([self.object_obs(physics), self.robot.robot_obs(physics)])
+
+    def reset(self, key: jax.Array) -> State:
+        key, robot_key, object_key = jax.random.split(key, 3)
+        physics = self.place(object_key, self.robot.reset(robot_key, self.qpos0))
+        physics = physics.replace(data=mjx.kinematics(self.robot.model, physics.data))
+        return strongly_typed(State(physics=physics, obs=self.observe(physics), reward=jnp.float32(0.0),
+                                    done=jnp.bool_(False), truncated=jnp.bool_(False), steps=jnp.int32(0), key=key,
+                                    metrics={"success": jnp.float32(0.0)}))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        physics = self.robot.control_step(state.physics, action.astype(jnp.float32))
+        return finish_step(self, state, physics, self.observe(physics), self.success(physics))

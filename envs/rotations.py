@@ -29,6 +29,16 @@ def yaw_quat(yaw: jax.Array) -> jax.Array:
     return jnp.stack([jnp.cos(yaw / 2), zero, zero, jnp.sin(yaw / 2)], axis=-1)
 
 
+def yaw_of(q: jax.Array) -> jax.Array:
+    """The heading about world z of a body's x axis (its yaw, for a body resting flat)."""
+    x_axis = quat_to_mat(q)[..., :, 0]
+    return jnp.arctan2(x_axis[..., 1], x_axis[..., 0])
+
+
+def quat_conj(q: jax.Array) -> jax.Array:
+    return q * jnp.array([1.0, -1.0, -1.0, -1.0], q.dtype)
+
+
 def quat_to_axis_angle(q: jax.Array) -> jax.Array:
     vec = q[..., 1:]
     norm = jnp.linalg.norm(vec, axis=-1, keepdims=True)

@@ -90,6 +90,9 @@ class Args:
     """devices to spread lanes and envs over (all visible devices by default)"""
     seed_shards: int = 1
     """how many of those devices split the lanes (the rest split the envs of each lane)"""
+    smoke: bool = False
+    """a CPU-sized run that checks the pipeline end to end: tiny MLP, 100 pre-training steps, 4 envs, 40-step
+    episodes, 4 demos, 2 iterations, 4 rollouts per evaluation (overrides those flags)"""
     resume: str | None = None
     """continue the run in this directory from its latest checkpoint, with its saved settings
     (only --iterations, --eval-every and --no-progress may change)"""
@@ -105,6 +108,21 @@ class Args:
         for ok, message in checks:
             if not ok:
                 raise InputError(message)
+
+
+def smoke_sized(task: Task) -> Task:
+    """A CPU-sized copy of ``task`` (``--smoke``): what runs is the same code, only smaller."""
+
+    def make_env() -> Env:
+        env = task.make_env()
+        env.time_limit = min(env.time_limit, 40)
+        return env
+
+    return dataclasses.replace(
+        task, make_env=make_env, num_demos=4,
+        policy=dataclasses.replace(task.policy, denoiser="mlp", mlp_hidden=(32, 32)),
+        pretrain=dataclasses.replace(task.pretrain, steps=100, steps_per_call=50, batch_size=32),
+        dppo=dataclasses.replace(task.dppo, num_envs=4, steps_per_iter=2, minibatch_size=32, epochs=1))
 
 
 def load_or_make_demos(task: Task, args: Args) -> list:
@@ -134,6 +152,9 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     evaluation point. ``resume`` continues from the latest of them (the CLI's ``--resume DIR``).
     """
     args.validate()
+    if args.smoke:
+        task, args = smoke_sized(task), dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4, demos=4,
+                                                            pretrain_steps=None, num_envs=None, denoiser=None)
     checkpoints = os.path.join(args.out, "checkpoints")
     if os.path.isdir(checkpoints) and os.listdir(checkpoints) and not resume:
         raise InputError(f"{args.out} holds checkpoints of an earlier run: continue it with --resume {args.out} "

@@ -81,7 +81,7 @@ def test_gripper_ramps_and_closes(env, batch):
 def test_lifted_cube_succeeds_and_ends_the_episode(env, batch):
     states, step = batch
     data_ = states.physics.data
-    qpos = data_.qpos.at[:, env.cube_qpos + 2].set(0.95)  # the cube held high: any step now sees z > 0.84
+    qpos = data_.qpos.at[:, env.object_qpos + 2].set(0.95)  # the cube held high: any step now sees z > 0.84
     states = states.replace(physics=states.physics.replace(data=data_.replace(qpos=qpos, qvel=jnp.zeros_like(data_.qvel))))
     stepped = step(states, hold_action(env, states, -1.0))
     assert np.asarray(stepped.done).all() and (np.asarray(stepped.reward) == 1.0).all()
@@ -122,25 +122,16 @@ def test_scripted_demos_succeed_and_are_smooth(env, demos, tmp_path):
 
 @pytest.mark.slow
 def test_lift_experiment_runs_end_to_end(tmp_path, monkeypatch):
-    """experiments/lift_dppo.py's task at a CPU size: demos -> pre-training -> DPPO -> evaluation -> files."""
-    import dataclasses
+    """experiments/lift_dppo.py's task with --smoke: demos -> pre-training -> DPPO -> evaluation -> files."""
     import json
 
     from conftest import experiment_task
 
-    from sajax import dppo, pipeline, pretrain
+    from sajax import pipeline
 
     monkeypatch.chdir(tmp_path)
-    short = dataclasses.replace(lift.default_config(), time_limit=40)
-    task = experiment_task("lift")
-    task = dataclasses.replace(
-        task, make_env=lambda: lift.Lift(short),
-        policy=dataclasses.replace(task.policy, denoiser="mlp", mlp_hidden=(32, 32)),
-        pretrain=pretrain.PretrainConfig(steps=100, steps_per_call=50, batch_size=32),
-        dppo=dppo.DPPOConfig(num_envs=4, steps_per_iter=2, minibatch_size=32, epochs=1))
-    args = pipeline.Args(method=("speedaug", "noaccel"), seeds=1, iterations=2, eval_every=1, eval_episodes=4,
-                         demos=4, out=str(tmp_path / "out"), progress=False)
-    results = pipeline.run(task, args)
+    args = pipeline.Args(method=("speedaug", "noaccel"), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
+    results = pipeline.run(experiment_task("lift"), args)
     assert os.path.getsize(tmp_path / "runs" / "demos" / "lift.hdf5") > 0
     saved = json.load(open(tmp_path / "out" / "results.json"))
     for method in ("speedaug", "noaccel"):

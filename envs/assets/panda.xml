@@ -15,8 +15,8 @@
       </default>
       <default class="finger">
         <joint axis="0 1 0" type="slide" range="0 0.04" damping="100" armature="1"/>
-        <!-- the finger pads: what touches the objects -->
-        <geom type="box" size="0.009 0.004 0.012" pos="0 0.0055 0.042" contype="1" conaffinity="1" condim="3"
+        <!-- the finger pads: what touches the objects; torsional friction (condim 4) keeps a handle held off-centre from pivoting -->
+        <geom type="box" size="0.009 0.004 0.012" pos="0 0.0055 0.042" contype="1" conaffinity="1" condim="4"
               friction="2 0.05 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001" rgba="0.2 0.2 0.2 1" group="0"/>
       </default>
     </default>

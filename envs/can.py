@@ -1,0 +1,109 @@
+"""robosuite's PickPlaceCan in MJX: carry a can from bin 1 into its quadrant of bin 2 and let go.
+
+Shapes:
+    obs (23,) in robomimic's low-dim order: object = can_pos (3), can_quat (4, xyzw), can pose in the eef
+        frame (pos 3, quat 4 xyzw); robot0_eef_pos (3); robot0_eef_quat (4, xyzw); robot0_gripper_qpos (2)
+    action (7,): absolute eef position (3), axis-angle (3), gripper (+1 close, -1 open), world frame
+
+Success (robosuite's): the can's centre inside bin 2's far quadrant (x in (0.1, 0.295), y in (0.28, 0.525),
+z in (0.80, 0.90)) and the gripper more than 0.0424 m away from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from envs import rotations, scripted
+from envs.core import State
+from envs.panda import PandaConfig, PandaPhysics, PandaTask
+
+OBS_KEYS = ("object", "robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos")
+OBS_SPLITS = (14, 3, 4, 2)
+CAN_HALF_HEIGHT = 0.04
+
+
+@dataclasses.dataclass(frozen=True)
+class CanConfig:
+    panda: PandaConfig = PandaConfig(base_pos=(-0.5, -0.1, 0.912))
+    floor_height: float = 0.82  # both bins' floors
+    can_x: tuple[float, float] = (-0.02, 0.22)
+    can_y: tuple[float, float] = (-0.42, -0.08)
+    goal_low: tuple[float, float, float] = (0.1, 0.28, 0.80)
+    goal_high: tuple[float, float, float] = (0.295, 0.525, 0.90)
+    release_distance: float = 0.0424
+    wall_top: float = 0.92
+    time_limit: int = 400
+
+
+def default_config() -> CanConfig:
+    return CanConfig()
+
+
+class Can(PandaTask):
+    scene = "can.xml"
+    object_name = "can"
+
+    def __init__(self, cfg: CanConfig | None = None):
+        super().__init__(cfg or default_config())
+
+    def place(self, key: jax.Array, physics: PandaPhysics) -> PandaPhysics:
+        cfg = self.cfg
+        x_key, y_key, yaw_key = jax.random.split(key, 3)
+        x = jax.random.uniform(x_key, (), jnp.float32, *cfg.can_x)
+        y = jax.random.uniform(y_key, (), jnp.float32, *cfg.can_y)
+        yaw = jax.random.uniform(yaw_key, (), jnp.float32, 0.0, 2.0 * jnp.pi)
+        z = jnp.float32(cfg.floor_height + CAN_HALF_HEIGHT + 0.001)
+        return self.with_object_pose(physics, jnp.stack([x, y, z]), rotations.yaw_quat(yaw))
+
+    def object_obs(self, physics: PandaPhysics) -> jax.Array:
+        return self.object_in_eef(physics)
+
+    def success(self, physics: PandaPhysics) -> jax.Array:
+        pos, _ = self.object_pose(physics)
+        inside = jnp.all((pos > jnp.asarray(self.cfg.goal_low)) & (pos < jnp.asarray(self.cfg.goal_high)))
+        return inside & self.released(physics, self.cfg.release_distance)
+
+
+def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:
+    """Above the can, down, close, lift over the walls, carry to a point of the goal quadrant, lower, open, leave.
+
+    About 116 steps at speed 1 (robomimic's proficient-human Can demos). The can is round: the grasp keeps
+    the home orientation. Per demo: pace in [0.85, 1.2], segment durations and the drop point drawn.
+    """
+    keys = jax.random.split(key, 4)
+    pace = jax.random.uniform(keys[0], (), jnp.float32, 0.85, 1.2) / speed
+    low = jnp.array([20.0, 12.0, 8.0, 14.0, 30.0, 14.0, 7.0, 10.0])
+    high = jnp.array([26.0, 16.0, 10.0, 18.0, 38.0, 18.0, 9.0, 12.0])
+    approach, descend, close, lift, carry, lower, release, leave = jax.random.uniform(keys[1], (8,), jnp.float32,
+                                                                                        low, high)
+    hover = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
+    goal_low, goal_high = jnp.asarray(env.cfg.goal_low), jnp.asarray(env.cfg.goal_high)
+    drop_xy = jax.random.uniform(keys[3], (2,), jnp.float32, goal_low[:2] + 0.04, goal_high[:2] - 0.04)
+    home = jnp.asarray(env.robot.home_quat)
+    physics = state.physics
+    can = env.object_pose(physics)[0]
+    grasp = can + jnp.array([0.0, 0.0, 0.005])
+    above = grasp + jnp.array([0.0, 0.0, 1.0]) * hover
+    carry_z = env.cfg.wall_top + CAN_HALF_HEIGHT + 0.06  # the can's bottom clears the bin walls
+    lifted = grasp.at[2].set(carry_z)
+    over_goal = jnp.concatenate([drop_xy, jnp.array([carry_z])])
+    dropped = over_goal.at[2].set(env.cfg.floor_height + CAN_HALF_HEIGHT + 0.01)
+    left = dropped + jnp.array([0.0, 0.0, 0.08])
+    pos = jnp.stack([env.robot.eef_pos(physics), above, grasp, grasp, lifted, over_goal, dropped, dropped, left])
+    start_quat = scripted.same_hemisphere(env.robot.eef_quat(physics), home)
+    quat = jnp.stack([start_quat] + [home] * 8)
+    grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
+    durations = jnp.stack([approach * pace, descend * pace, jnp.maximum(close * pace, 4.0), lift * pace,
+                           carry * pace, lower * pace, jnp.maximum(release * pace, 3.0), leave * pace])
+    return scripted.Plan(pos=pos, quat=quat, grip=grip, arrive=scripted.arrivals(durations))
+
+
+def make_demos(num_demos: int, seed: int = 0, *, cfg: CanConfig | None = None, speed: float = 1.0,
+               progress: bool = True) -> tuple[list[dict], dict]:
+    env = Can(cfg)
+    return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=220, speed=speed,
+                               batch=num_demos + max(2, num_demos // 10), progress=progress)

@@ -1,0 +1,127 @@
+"""robosuite's NutAssemblySquare in MJX: pick the square nut by its handle and drop it over the square peg.
+
+Shapes:
+    obs (23,) in robomimic's low-dim order: object = nut_pos (3), nut_quat (4, xyzw), nut pose in the eef
+        frame (pos 3, quat 4 xyzw); robot0_eef_pos (3); robot0_eef_quat (4, xyzw); robot0_gripper_qpos (2)
+    action (7,): absolute eef position (3), axis-angle (3), gripper (+1 close, -1 open), world frame
+
+Success (robosuite's): the nut's centre within 3 cm of the peg in x and y, below 5 cm above the table,
+and the gripper more than 0.0424 m away from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from envs import rotations, scripted
+from envs.core import State
+from envs.panda import PandaConfig, PandaPhysics, PandaTask
+
+OBS_KEYS = ("object", "robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos")
+OBS_SPLITS = (14, 3, 4, 2)
+HANDLE = 0.054  # m, the handle's centre along the nut's x axis
+NUT_HALF_HEIGHT = 0.01
+
+
+@dataclasses.dataclass(frozen=True)
+class SquareConfig:
+    panda: PandaConfig = PandaConfig(base_pos=(-0.56, 0.0, 0.912))
+    table_height: float = 0.82
+    peg_xy: tuple[float, float] = (0.23, 0.10)
+    nut_x: tuple[float, float] = (-0.115, -0.11)
+    nut_y: tuple[float, float] = (0.11, 0.225)
+    drop_height: float = 0.02  # the nut starts this far above the table and falls onto it
+    on_peg_xy: float = 0.03
+    on_peg_height: float = 0.05
+    release_distance: float = 0.0424  # robosuite: 1 - tanh(10 d) < 0.6
+    time_limit: int = 400
+
+
+def default_config() -> SquareConfig:
+    return SquareConfig()
+
+
+class Square(PandaTask):
+    scene = "square.xml"
+    object_name = "nut"
+
+    def __init__(self, cfg: SquareConfig | None = None):
+        super().__init__(cfg or default_config())
+        self.peg_xy = jnp.asarray(self.cfg.peg_xy, jnp.float32)
+
+    def place(self, key: jax.Array, physics: PandaPhysics) -> PandaPhysics:
+        cfg = self.cfg
+        x_key, y_key, yaw_key = jax.random.split(key, 3)
+        x = jax.random.uniform(x_key, (), jnp.float32, *cfg.nut_x)
+        y = jax.random.uniform(y_key, (), jnp.float32, *cfg.nut_y)
+        yaw = jax.random.uniform(yaw_key, (), jnp.float32, 0.0, 2.0 * jnp.pi)
+        z = jnp.float32(cfg.table_height + NUT_HALF_HEIGHT + cfg.drop_height)
+        return self.with_object_pose(physics, jnp.stack([x, y, z]), rotations.yaw_quat(yaw))
+
+    def object_obs(self, physics: PandaPhysics) -> jax.Array:
+        return self.object_in_eef(physics)
+
+    def success(self, physics: PandaPhysics) -> jax.Array:
+        cfg = self.cfg
+        pos, _ = self.object_pose(physics)
+        on_peg = (jnp.all(jnp.abs(pos[:2] - self.peg_xy) < cfg.on_peg_xy)
+                  & (pos[2] < cfg.table_height + cfg.on_peg_height))
+        return on_peg & self.released(physics, cfg.release_distance)
+
+
+def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:
+    """Handle, grasp, lift over the peg's top, carry the ring over the peg (turned square to it), lower, open.
+
+    About 150 steps at speed 1 (robomimic's proficient-human Square demos: ~151). Per demo: an overall pace
+    in [0.85, 1.2] and each segment's duration drawn; the gripper's closing and opening keep their physical
+    minimum at any speed.
+    """
+    keys = jax.random.split(key, 3)
+    pace = jax.random.uniform(keys[0], (), jnp.float32, 0.85, 1.2) / speed
+    low = jnp.array([28.0, 18.0, 10.0, 20.0, 38.0, 24.0, 8.0, 6.0])
+    high = jnp.array([35.0, 23.0, 12.0, 25.0, 48.0, 30.0, 10.0, 8.0])
+    approach, descend, close, lift, carry, lower, release, leave = jax.random.uniform(keys[1], (8,), jnp.float32,
+                                                                                        low, high)
+    hover = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
+    home = jnp.asarray(env.robot.home_quat)
+    physics = state.physics
+    nut_pos, nut_quat = env.object_pose(physics)
+    nut_yaw = rotations.yaw_of(nut_quat)
+    handle = nut_pos + HANDLE * jnp.stack([jnp.cos(nut_yaw), jnp.sin(nut_yaw), 0.0])
+    # close across the handle (along the nut's y axis); the gripper is symmetric under half turns
+    grasp_turn = env.robot.grasp_turn(nut_yaw + jnp.pi / 2, jnp.pi)
+    # the carried ring turns with the hand: turn it square to the peg (any quarter turn fits), choosing the
+    # quarter turn that brings the hand back within 45 deg of home, far from the wrist's joint limits
+    square_turn = jnp.mod(-nut_yaw + jnp.pi / 4, jnp.pi / 2) - jnp.pi / 4
+    square_turn = square_turn - jnp.round((grasp_turn + square_turn) / (jnp.pi / 2)) * (jnp.pi / 2)
+    grasp_quat = scripted.same_hemisphere(env.robot.turned_home(grasp_turn), home)
+    place_quat = scripted.same_hemisphere(env.robot.turned_home(grasp_turn + square_turn), home)
+    placed_yaw = nut_yaw + square_turn
+    peg = jnp.concatenate([env.peg_xy, jnp.zeros(1)])
+    handle_over_peg = peg + HANDLE * jnp.stack([jnp.cos(placed_yaw), jnp.sin(placed_yaw), 0.0])
+    # the nut starts in the air and falls onto the table; the pads' lower edge stays 6 mm above the table
+    grasp = handle.at[2].set(env.cfg.table_height + NUT_HALF_HEIGHT + 0.005)
+    above = grasp + jnp.array([0.0, 0.0, 1.0]) * hover
+    carry_z = env.cfg.table_height + 0.2  # the peg's top is 0.13 above the table; the ring hangs below the hand
+    lifted, over_peg = grasp.at[2].set(carry_z), handle_over_peg.at[2].set(carry_z)
+    dropped = handle_over_peg.at[2].set(env.cfg.table_height + 0.035)  # the ring around the peg, near the table
+    left = dropped + jnp.array([0.0, 0.0, 0.05])
+    pos = jnp.stack([env.robot.eef_pos(physics), above, grasp, grasp, lifted, over_peg, dropped, dropped, left])
+    start_quat = scripted.same_hemisphere(env.robot.eef_quat(physics), home)
+    quat = jnp.stack([start_quat, grasp_quat, grasp_quat, grasp_quat, grasp_quat, place_quat, place_quat, place_quat,
+                      place_quat])
+    grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
+    durations = jnp.stack([approach * pace, descend * pace, jnp.maximum(close * pace, 4.0), lift * pace,
+                           carry * pace, lower * pace, jnp.maximum(release * pace, 3.0), leave * pace])
+    return scripted.Plan(pos=pos, quat=quat, grip=grip, arrive=scripted.arrivals(durations))
+
+
+def make_demos(num_demos: int, seed: int = 0, *, cfg: SquareConfig | None = None, speed: float = 1.0,
+               progress: bool = True) -> tuple[list[dict], dict]:
+    env = Square(cfg)
+    return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=260, speed=speed,
+                               batch=num_demos + max(2, num_demos // 10), progress=progress)

@@ -1,0 +1,33 @@
+"""SpeedAug vs No-Accel (and Accel, DemoSpeedup, SpeedTuning) on robosuite's Can (pick and place) in MJX.
+
+    python experiments/can_dppo.py --seeds 4                       # the whole experiment on one GPU
+    python experiments/can_dppo.py --seeds 1 --smoke --out runs/can_smoke   # CPU-sized check
+    python experiments/can_dppo.py --denoiser unet                 # the paper's U-Net ([40, 80] channels)
+
+The first run writes 200 scripted demos to runs/demos/can.hdf5 (envs/can.py: demo_plan).
+Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
+"""
+
+from __future__ import annotations
+
+import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
+from envs import can
+from sajax import dppo, pipeline, pretrain
+from sajax.policy import PolicySpec
+
+TASK = pipeline.Task(
+    name="can",
+    make_env=can.Can,
+    make_demos=lambda num, seed: can.make_demos(num, seed)[0],
+    obs_keys=can.OBS_KEYS,
+    obs_splits=can.OBS_SPLITS,
+    # The paper's horizons; an MLP denoiser as in DPPO's robomimic configs (--denoiser unet: the paper's U-Net).
+    policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512)),
+    pretrain=pretrain.PretrainConfig(steps=10_000, lr=3e-4, lr_final=1e-5),
+    # 1024 envs x 6 chunks x 8 actions = 49K env steps per iteration (the paper: 23040 / batch 1440).
+    dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=6, minibatch_size=2048, actor_lr=1e-5),
+    goals=((0.99, 2.0), (0.99, 3.0)),
+)
+
+if __name__ == "__main__":
+    pipeline.main(TASK)

@@ -1,0 +1,34 @@
+"""SpeedAug vs No-Accel (and Accel, DemoSpeedup, SpeedTuning) on robosuite's Square (nut assembly) in MJX.
+
+    python experiments/square_dppo.py --seeds 4                       # the whole experiment on one GPU
+    python experiments/square_dppo.py --seeds 1 --smoke --out runs/square_smoke   # CPU-sized check
+    python experiments/square_dppo.py --denoiser unet                 # the paper's U-Net ([64, 128] channels)
+
+The first run writes 200 scripted demos to runs/demos/square.hdf5 (envs/square.py: demo_plan).
+Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
+"""
+
+from __future__ import annotations
+
+import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
+from envs import square
+from sajax import dppo, pipeline, pretrain
+from sajax.policy import PolicySpec
+
+TASK = pipeline.Task(
+    name="square",
+    make_env=square.Square,
+    make_demos=lambda num, seed: square.make_demos(num, seed)[0],
+    obs_keys=square.OBS_KEYS,
+    obs_splits=square.OBS_SPLITS,
+    # The paper's horizons; an MLP denoiser as in DPPO's robomimic configs (--denoiser unet: the paper's U-Net).
+    policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512),
+                      channels=(64, 128)),
+    pretrain=pretrain.PretrainConfig(steps=10_000, lr=3e-4, lr_final=1e-5),
+    # 1024 envs x 8 chunks x 8 actions = 64K env steps per iteration (the paper: 61440 / batch 3840).
+    dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=8, minibatch_size=2048, actor_lr=1e-5),
+    goals=((0.97, 1.5), (0.97, 2.0), (0.97, 2.5)),
+)
+
+if __name__ == "__main__":
+    pipeline.main(TASK)

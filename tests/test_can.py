@@ -1,0 +1,56 @@
+"""The Can (pick and place) port and its scripted demonstrator (CPU-sized)."""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from mujoco import mjx
+
+import sajax  # noqa: F401
+from envs import can, scripted
+
+NUM = 4
+
+
+@pytest.fixture(scope="module")
+def env():
+    return can.Can()
+
+
+@pytest.fixture(scope="module")
+def states(env):
+    return jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), NUM))
+
+
+def test_reset_matches_robosuite_can(env, states):
+    obs = np.asarray(states.obs)
+    assert obs.shape == (NUM, 23) and np.isfinite(obs).all()
+    pos = obs[:, :3]
+    assert ((pos[:, 0] >= -0.02) & (pos[:, 0] <= 0.22)).all() and ((pos[:, 1] >= -0.42) & (pos[:, 1] <= -0.08)).all()
+    np.testing.assert_allclose(pos[:, 2], 0.82 + 0.04 + 0.001, atol=1e-6)  # standing on bin 1's floor
+    np.testing.assert_allclose(env.robot.mj_model.body_pos[env.robot.mj_model.body("link0").id], [-0.5, -0.1, 0.912])
+
+
+def test_success_is_the_goal_quadrant_with_the_gripper_away(env, states):
+    @jax.jit
+    def success_with_can_at(xyz):
+        def one(physics):
+            physics = env.with_object_pose(physics, jnp.asarray(xyz, jnp.float32), jnp.array([1.0, 0, 0, 0]))
+            return env.success(physics.replace(data=mjx.kinematics(env.robot.model, physics.data)))
+        return jax.vmap(one)(states.physics)
+
+    assert np.asarray(success_with_can_at([0.2, 0.4, 0.861])).all()
+    assert not np.asarray(success_with_can_at([0.05, 0.4, 0.861])).any()  # bin 2, but the wrong quadrant
+    assert not np.asarray(success_with_can_at([0.2, 0.4, 0.95])).any()  # above the bin
+    assert not np.asarray(success_with_can_at(np.asarray(states.obs[0, 14:17]))).all()  # in the gripper
+
+
+def test_scripted_demos_succeed(env):
+    demos, stats = scripted.make_demos(env, functools.partial(can.demo_plan, env), 6, seed=0, max_steps=220, batch=6,
+                                       progress=False)
+    assert stats["success_rate"] >= 0.8, stats
+    assert 90 <= stats["mean_length"] <= 150, stats  # robomimic's proficient-human Can demos: ~116 steps
+    for demo in demos:
+        assert np.abs(np.diff(demo["actions"][:, :6], axis=0)).max() < 0.3

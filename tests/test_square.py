@@ -1,0 +1,71 @@
+"""The Square (nut assembly) port and its scripted demonstrator (CPU-sized)."""
+
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import sajax  # noqa: F401
+from envs import rotations, square
+
+NUM = 4
+
+
+@pytest.fixture(scope="module")
+def env():
+    return square.Square()
+
+
+@pytest.fixture(scope="module")
+def states(env):
+    return jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), NUM))
+
+
+def test_reset_matches_robosuite_square(env, states):
+    obs = np.asarray(states.obs)
+    assert obs.shape == (NUM, 23) and np.isfinite(obs).all()
+    nut = obs[:, :3]
+    assert ((nut[:, 0] >= -0.115) & (nut[:, 0] <= -0.11)).all() and ((nut[:, 1] >= 0.11) & (nut[:, 1] <= 0.225)).all()
+    np.testing.assert_allclose(nut[:, 2], 0.82 + 0.01 + 0.02, atol=1e-6)  # dropped from 2 cm above the table
+    # the nut's pose in the eef frame maps back to its world pose
+    eef_pos, eef_quat = obs[:, 14:17], rotations.xyzw_to_wxyz(jnp.asarray(obs[:, 17:21]))
+    back = np.einsum("nij,nj->ni", np.asarray(rotations.quat_to_mat(eef_quat)), obs[:, 7:10]) + eef_pos
+    np.testing.assert_allclose(back, nut, atol=1e-5)
+
+
+def test_success_needs_the_nut_on_the_peg_and_released(env, states):
+    from mujoco import mjx
+
+    @jax.jit
+    def success_with_nut_at(xyz):
+        def one(physics):
+            physics = env.with_object_pose(physics, jnp.asarray(xyz, jnp.float32), jnp.array([1.0, 0, 0, 0]))
+            return env.success(physics.replace(data=mjx.kinematics(env.robot.model, physics.data)))
+        return jax.vmap(one)(states.physics)
+
+    assert np.asarray(success_with_nut_at([0.23, 0.10, 0.83])).all()  # around the peg, on the table
+    assert not np.asarray(success_with_nut_at([0.23, 0.14, 0.83])).any()  # 4 cm off in y
+    assert not np.asarray(success_with_nut_at([0.23, 0.10, 0.90])).any()  # still above the peg's base
+    eef = np.asarray(states.obs[:, 14:17])
+    assert not np.asarray(success_with_nut_at(eef[0] + [0.0, 0.0, -0.01])).all()  # held: the eef is on it
+
+
+@pytest.mark.slow
+def test_square_experiment_smoke(tmp_path, monkeypatch):
+    """python experiments/square_dppo.py --smoke, in process: scripted demos, pre-training, DPPO, evaluation."""
+    from conftest import experiment_task
+
+    from sajax import data, pipeline
+
+    monkeypatch.chdir(tmp_path)
+    args = pipeline.Args(method=("speedaug", "noaccel"), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
+    results = pipeline.run(experiment_task("square"), args)
+    assert os.path.getsize(tmp_path / "out" / "summary.md") > 0
+    assert [p["iteration"] for p in results["runs"]["noaccel"][0]["curve"]] == [0, 1, 2]
+    demos = data.load_demos(str(tmp_path / "runs" / "demos" / "square.hdf5"), square.OBS_KEYS)
+    lengths = [len(d["actions"]) for d in demos]
+    assert len(demos) == 4 and 110 <= np.mean(lengths) <= 190, lengths  # robomimic's Square demos: ~151 steps
+    for demo in demos:
+        assert np.abs(np.diff(demo["actions"][:, :6], axis=0)).max() < 0.3  # smooth targets, no axis-angle flips
