@@ -106,4 +106,4 @@ def make_demos(num_demos: int, seed: int = 0, *, cfg: CanConfig | None = None, s
                progress: bool = True) -> tuple[list[dict], dict]:
     env = Can(cfg)
     return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=220, speed=speed,
-                               batch=num_demos + max(2, num_demos // 10), progress=progress)
+                               progress=progress)

@@ -94,6 +94,5 @@ def demo_plan(env: Lift, key: jax.Array, state: State, speed: float = 1.0) -> sc
 def make_demos(num_demos: int, seed: int = 0, *, cfg: LiftConfig | None = None, speed: float = 1.0,
                progress: bool = True) -> tuple[list[dict], dict]:
     env = Lift(cfg)
-    # one batch of all demos (and a margin for failures) in a single vmapped recording
     return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=100, speed=speed,
-                               batch=num_demos + max(2, num_demos // 10), progress=progress)
+                               progress=progress)

@@ -88,15 +88,18 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0):
     return jax.jit(jax.vmap(one))
 
 
-def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_steps: int = 120, batch: int = 50,
-               speed: float = 1.0, progress: bool = True, min_success: float = 0.5) -> tuple[list[dict], dict]:
+def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_steps: int = 120,
+               batch: int | None = None, speed: float = 1.0, progress: bool = True,
+               min_success: float = 0.5) -> tuple[list[dict], dict]:
     """``num_demos`` successful demos [{"obs": (T, Do), "actions": (T, A)}] and the demonstrator's statistics.
 
+    Episodes are recorded ``batch`` at a time (default: all demos and a 10 % margin in one vmapped call).
     Failed episodes are discarded (success-filtered demos, as robomimic's); a demonstrator that fails more
     often than ``1 - min_success`` is broken and raises instead of looping for long.
     """
     from tqdm.auto import tqdm
 
+    batch = batch or num_demos + max(2, num_demos // 10)
     record = make_recorder(env, plan, max_steps, speed)
     key = jax.random.PRNGKey(seed)
     demos, tried, succeeded = [], 0, 0

@@ -124,4 +124,4 @@ def make_demos(num_demos: int, seed: int = 0, *, cfg: SquareConfig | None = None
                progress: bool = True) -> tuple[list[dict], dict]:
     env = Square(cfg)
     return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=260, speed=speed,
-                               batch=num_demos + max(2, num_demos // 10), progress=progress)
+                               progress=progress)

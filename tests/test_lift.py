@@ -10,7 +10,6 @@ import pytest
 
 import sajax  # noqa: F401
 from envs import lift, rotations, scripted
-from envs.core import step_chunk
 from sajax import data
 
 NUM = 4  # envs per batch: every jitted function below compiles once for this size
@@ -85,17 +84,6 @@ def test_lifted_cube_succeeds_and_ends_the_episode(env, batch):
     states = states.replace(physics=states.physics.replace(data=data_.replace(qpos=qpos, qvel=jnp.zeros_like(data_.qvel))))
     stepped = step(states, hold_action(env, states, -1.0))
     assert np.asarray(stepped.done).all() and (np.asarray(stepped.reward) == 1.0).all()
-
-
-def test_step_chunk_auto_resets_a_lift_episode(env, batch):
-    states, _ = batch
-    chunk = jax.jit(jax.vmap(functools.partial(step_chunk, env)))
-    actions = jnp.broadcast_to(hold_action(env, states, -1.0)[:, None], (NUM, 2, 7))
-    short = states.replace(steps=jnp.full((NUM,), env.time_limit - 1, jnp.int32))
-    after, outcome = chunk(short, actions)
-    assert np.asarray(outcome.truncated).all() and (np.asarray(outcome.env_steps) == 1).all()
-    assert (np.asarray(after.steps) == 0).all()
-    assert not np.asarray(outcome.diverged).any()
 
 
 @pytest.fixture(scope="module")

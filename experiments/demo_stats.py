@@ -1,0 +1,48 @@
+"""How the scripted demonstrators do: success rate and demo lengths, at the demo pace and faster.
+
+    python experiments/demo_stats.py --task lift --num 200 --speeds 1 3
+    python experiments/demo_stats.py --task square can --num 64 --speeds 1 3 --out runs/demo_stats.json
+
+Speed 3 plays the same motions three times faster (the gripper keeps its physical closing time): it shows
+that the demos are slow on purpose and a x3 speed-up is physically possible (SPEC §5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import time
+
+import sajax  # noqa: F401  (first: the CPU XLA flag)
+from sajax.io import write_json
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", nargs="+", default=["lift"], choices=["lift", "can", "square"])
+    parser.add_argument("--num", type=int, default=200)
+    parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 3.0])
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+    rows = []
+    print("| task | speed | demos tried | success rate | mean length | min | max | seconds |")
+    print("|---|---|---|---|---|---|---|---|")
+    for task in args.task:
+        module = importlib.import_module(f"envs.{task}")
+        for speed in args.speeds:
+            start = time.perf_counter()
+            try:
+                _, stats = module.make_demos(args.num, 0, speed=speed, progress=False)
+            except RuntimeError as err:  # the demonstrator failed in more than half of the episodes
+                print(f"| {task} | {speed:g} | {err} |", flush=True)
+                continue
+            row = {"task": task, "speed": speed, **stats, "seconds": time.perf_counter() - start}
+            rows.append(row)
+            print(f"| {task} | {speed:g} | {row['tried']} | {row['success_rate']:.3f} | {row['mean_length']:.1f} | "
+                  f"{row['min_length']} | {row['max_length']} | {row['seconds']:.0f} |", flush=True)
+    if args.out:
+        write_json(args.out, rows)
+
+
+if __name__ == "__main__":
+    main()
