@@ -17,7 +17,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
-from envs import rotations, scripted
+from envs import scripted
 from envs.core import State
 from envs.panda import PandaConfig, PandaPhysics, PandaTask
 
@@ -52,12 +52,8 @@ class Can(PandaTask):
 
     def place(self, key: jax.Array, physics: PandaPhysics) -> PandaPhysics:
         cfg = self.cfg
-        x_key, y_key, yaw_key = jax.random.split(key, 3)
-        x = jax.random.uniform(x_key, (), jnp.float32, *cfg.can_x)
-        y = jax.random.uniform(y_key, (), jnp.float32, *cfg.can_y)
-        yaw = jax.random.uniform(yaw_key, (), jnp.float32, 0.0, 2.0 * jnp.pi)
-        z = jnp.float32(cfg.floor_height + CAN_HALF_HEIGHT + 0.001)
-        return self.with_object_pose(physics, jnp.stack([x, y, z]), rotations.yaw_quat(yaw))
+        pose = self.random_flat_pose(key, cfg.can_x, cfg.can_y, cfg.floor_height + CAN_HALF_HEIGHT + 0.001)
+        return self.with_object_pose(physics, *pose)
 
     def object_obs(self, physics: PandaPhysics) -> jax.Array:
         return self.object_in_eef(physics)

@@ -47,13 +47,12 @@ class Lift(PandaTask):
 
     def place(self, key: jax.Array, physics: PandaPhysics) -> PandaPhysics:
         cfg = self.cfg
-        size_key, xy_key, yaw_key = jax.random.split(key, 3)
+        size_key, pose_key = jax.random.split(key)
         half = jax.random.uniform(size_key, (3,), jnp.float32, *cfg.cube_half_size)
-        xy = jax.random.uniform(xy_key, (2,), jnp.float32, -cfg.cube_xy_range, cfg.cube_xy_range)
-        yaw = jax.random.uniform(yaw_key, (), jnp.float32, 0.0, 2.0 * jnp.pi)
-        pos = jnp.concatenate([xy, (cfg.table_height + half[2])[None]])
+        span = (-cfg.cube_xy_range, cfg.cube_xy_range)
+        pose = self.random_flat_pose(pose_key, span, span, cfg.table_height + half[2])
         physics = physics.replace(geom_size=physics.geom_size.at[self.cube_geom].set(half))
-        return self.with_object_pose(physics, pos, rotations.yaw_quat(yaw))
+        return self.with_object_pose(physics, *pose)
 
     def object_obs(self, physics: PandaPhysics) -> jax.Array:
         pos, quat = self.object_pose(physics)

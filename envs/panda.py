@@ -248,6 +248,16 @@ class PandaTask:
     def success(self, physics: PandaPhysics) -> jax.Array:
         raise NotImplementedError
 
+    @staticmethod
+    def random_flat_pose(key: jax.Array, x_range: tuple[float, float], y_range: tuple[float, float],
+                         z: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """x, y uniform in their ranges at height z, yaw uniform in [0, 2 pi): robosuite's placement samplers."""
+        x_key, y_key, yaw_key = jax.random.split(key, 3)
+        x = jax.random.uniform(x_key, (), jnp.float32, *x_range)
+        y = jax.random.uniform(y_key, (), jnp.float32, *y_range)
+        yaw = jax.random.uniform(yaw_key, (), jnp.float32, 0.0, 2.0 * jnp.pi)
+        return jnp.stack([x, y, jnp.asarray(z, jnp.float32)]), rotations.yaw_quat(yaw)
+
     def with_object_pose(self, physics: PandaPhysics, pos: jax.Array, quat: jax.Array) -> PandaPhysics:
         qpos = physics.data.qpos.at[self.object_qpos:self.object_qpos + 7].set(jnp.concatenate([pos, quat]))
         return physics.replace(data=physics.data.replace(qpos=qpos))

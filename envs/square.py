@@ -55,12 +55,8 @@ class Square(PandaTask):
 
     def place(self, key: jax.Array, physics: PandaPhysics) -> PandaPhysics:
         cfg = self.cfg
-        x_key, y_key, yaw_key = jax.random.split(key, 3)
-        x = jax.random.uniform(x_key, (), jnp.float32, *cfg.nut_x)
-        y = jax.random.uniform(y_key, (), jnp.float32, *cfg.nut_y)
-        yaw = jax.random.uniform(yaw_key, (), jnp.float32, 0.0, 2.0 * jnp.pi)
-        z = jnp.float32(cfg.table_height + NUT_HALF_HEIGHT + cfg.drop_height)
-        return self.with_object_pose(physics, jnp.stack([x, y, z]), rotations.yaw_quat(yaw))
+        pose = self.random_flat_pose(key, cfg.nut_x, cfg.nut_y, cfg.table_height + NUT_HALF_HEIGHT + cfg.drop_height)
+        return self.with_object_pose(physics, *pose)
 
     def object_obs(self, physics: PandaPhysics) -> jax.Array:
         return self.object_in_eef(physics)

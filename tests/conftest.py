@@ -15,3 +15,20 @@ def experiment_task(name: str) -> pipeline.Task:
 
 def maze_task() -> pipeline.Task:
     return experiment_task("maze")
+
+
+def success_with_object_at(env, states):
+    """A jitted ``f(xyz) -> (N,) bool``: a Panda task's success with its object moved (upright) to xyz in every state."""
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
+
+    @jax.jit
+    def success(xyz):
+        def one(physics):
+            physics = env.with_object_pose(physics, jnp.asarray(xyz, jnp.float32), jnp.array([1.0, 0.0, 0.0, 0.0]))
+            return env.success(physics.replace(data=mjx.kinematics(env.robot.model, physics.data)))
+
+        return jax.vmap(one)(states.physics)
+
+    return success

@@ -3,10 +3,9 @@
 import functools
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
-from mujoco import mjx
+from conftest import success_with_object_at
 
 import sajax  # noqa: F401
 from envs import can, scripted
@@ -34,12 +33,7 @@ def test_reset_matches_robosuite_can(env, states):
 
 
 def test_success_is_the_goal_quadrant_with_the_gripper_away(env, states):
-    @jax.jit
-    def success_with_can_at(xyz):
-        def one(physics):
-            physics = env.with_object_pose(physics, jnp.asarray(xyz, jnp.float32), jnp.array([1.0, 0, 0, 0]))
-            return env.success(physics.replace(data=mjx.kinematics(env.robot.model, physics.data)))
-        return jax.vmap(one)(states.physics)
+    success_with_can_at = success_with_object_at(env, states)
 
     assert np.asarray(success_with_can_at([0.2, 0.4, 0.861])).all()
     assert not np.asarray(success_with_can_at([0.05, 0.4, 0.861])).any()  # bin 2, but the wrong quadrant

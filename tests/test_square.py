@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import success_with_object_at
 
 import sajax  # noqa: F401
 from envs import rotations, square
@@ -36,14 +37,7 @@ def test_reset_matches_robosuite_square(env, states):
 
 
 def test_success_needs_the_nut_on_the_peg_and_released(env, states):
-    from mujoco import mjx
-
-    @jax.jit
-    def success_with_nut_at(xyz):
-        def one(physics):
-            physics = env.with_object_pose(physics, jnp.asarray(xyz, jnp.float32), jnp.array([1.0, 0, 0, 0]))
-            return env.success(physics.replace(data=mjx.kinematics(env.robot.model, physics.data)))
-        return jax.vmap(one)(states.physics)
+    success_with_nut_at = success_with_object_at(env, states)
 
     assert np.asarray(success_with_nut_at([0.23, 0.10, 0.83])).all()  # around the peg, on the table
     assert not np.asarray(success_with_nut_at([0.23, 0.14, 0.83])).any()  # 4 cm off in y
