@@ -21,7 +21,6 @@ from envs import scripted
 from envs.core import State
 from envs.panda import PandaConfig, PandaPhysics, PandaTask
 
-OBS_KEYS = ("object", "robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos")
 OBS_SPLITS = (14, 3, 4, 2)
 CAN_HALF_HEIGHT = 0.04
 

@@ -19,7 +19,6 @@ from envs import rotations, scripted
 from envs.core import State
 from envs.panda import PandaConfig, PandaPhysics, PandaTask
 
-OBS_KEYS = ("object", "robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos")
 OBS_SPLITS = (10, 3, 4, 2)
 
 

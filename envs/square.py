@@ -21,7 +21,6 @@ from envs import rotations, scripted
 from envs.core import State
 from envs.panda import PandaConfig, PandaPhysics, PandaTask
 
-OBS_KEYS = ("object", "robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos")
 OBS_SPLITS = (14, 3, 4, 2)
 HANDLE = 0.054  # m, the handle's centre along the nut's x axis
 NUT_HALF_HEIGHT = 0.01

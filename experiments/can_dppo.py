@@ -11,7 +11,7 @@ Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
 from __future__ import annotations
 
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
-from envs import can
+from envs import can, panda
 from sajax import dppo, pipeline, pretrain
 from sajax.policy import PolicySpec
 
@@ -19,7 +19,7 @@ TASK = pipeline.Task(
     name="can",
     make_env=can.Can,
     make_demos=lambda num, seed: can.make_demos(num, seed)[0],
-    obs_keys=can.OBS_KEYS,
+    obs_keys=panda.OBS_KEYS,
     obs_splits=can.OBS_SPLITS,
     # The paper's horizons; an MLP denoiser as in DPPO's robomimic configs (--denoiser unet: the paper's U-Net).
     policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512)),

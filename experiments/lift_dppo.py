@@ -11,7 +11,7 @@ Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
 from __future__ import annotations
 
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
-from envs import lift
+from envs import lift, panda
 from sajax import dppo, pipeline, pretrain
 from sajax.policy import PolicySpec
 
@@ -19,7 +19,7 @@ TASK = pipeline.Task(
     name="lift",
     make_env=lift.Lift,
     make_demos=lambda num, seed: lift.make_demos(num, seed)[0],
-    obs_keys=lift.OBS_KEYS,
+    obs_keys=panda.OBS_KEYS,
     obs_splits=lift.OBS_SPLITS,
     # The paper's horizons (prediction 16, execution 8). An MLP denoiser, as DPPO's own robomimic configs use,
     # keeps pre-training and the 20-step denoising of thousands of envs cheap; --denoiser unet gives the paper's U-Net.

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import sajax  # noqa: F401
-from envs import lift, rotations, scripted
+from envs import lift, panda, rotations, scripted
 from sajax import data
 
 NUM = 4  # envs per batch: every jitted function below compiles once for this size
@@ -102,8 +102,8 @@ def test_scripted_demos_succeed_and_are_smooth(env, demos, tmp_path):
         assert jumps < 0.3, "targets move smoothly: an axis-angle sign flip near pi would jump by ~6"
         assert demo["obs"][-1, 2] <= 0.84 < demo["obs"][-1, 2] + 0.02  # recorded up to the step that lifts it
     path = str(tmp_path / "lift.hdf5")
-    data.save_demos(path, demos, lift.OBS_KEYS, lift.OBS_SPLITS, {"env_name": "lift"})
-    loaded = data.load_demos(path, lift.OBS_KEYS)
+    data.save_demos(path, demos, panda.OBS_KEYS, lift.OBS_SPLITS, {"env_name": "lift"})
+    loaded = data.load_demos(path, panda.OBS_KEYS)
     np.testing.assert_array_equal(loaded[0]["obs"], demos[0]["obs"])
 
 
