@@ -198,9 +198,13 @@ class Panda:
         return physics.replace(data=data, grip=grip)
 
     def raw_physics_step(self, physics: PandaPhysics) -> PandaPhysics:
-        """``substeps`` plain ``mjx.step`` calls with the controls held: the physics ceiling for benchmarks."""
+        """``substeps`` plain ``mjx.step`` calls, the physics ceiling for benchmarks. The arm's torques are held at
+        the last step's bias forces (gravity compensation) so that it stays up as under the controller: an arm
+        collapsing onto the table would make the ceiling depend on its contacts."""
         model = self.model.replace(geom_size=physics.geom_size)
-        data, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), physics.data, None, length=self.cfg.substeps)
+        torques = jnp.clip(physics.data.qfrc_bias[self.arm_dofs], -self.torque_limit, self.torque_limit)
+        data = physics.data.replace(ctrl=physics.data.ctrl.at[:7].set(torques))
+        data, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), data, None, length=self.cfg.substeps)
         return physics.replace(data=data)
 
 
