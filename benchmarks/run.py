@@ -5,10 +5,11 @@
     python benchmarks/run.py --envs 64 --denoisers mlp --out runs/bench_cpu.json   # CPU-sized
 
 Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
-the env count changes, and the minibatch grows with it so that an iteration keeps >= 100 updates' worth of
-data per minibatch (reported). Compile time is measured apart from run time (first call vs warm calls).
-Robot tasks also report the raw MJX physics of the same scene (``mjx.step`` x substeps, controls held):
-the ceiling their env step can approach.
+the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
+iteration does at most 100 updates at any env count (both reported). Compile time is measured apart from
+run time (first call vs warm calls). Robot tasks also report the raw MJX physics of the same scene
+(``Panda.raw_physics_step``: ``mjx.step`` x substeps, the arm held up by its bias forces): the ceiling
+their env step can approach.
 """
 
 from __future__ import annotations

@@ -153,8 +153,9 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     """
     args.validate()
     if args.smoke:
-        task, args = smoke_sized(task), dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4, demos=4,
-                                                            pretrain_steps=None, num_envs=None, denoiser=None)
+        # the sizes come from smoke_sized(task): unset the flags that would override them
+        task, args = smoke_sized(task), dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4,
+                                                            demos=None, pretrain_steps=None, num_envs=None, denoiser=None)
     checkpoints = os.path.join(args.out, "checkpoints")
     if os.path.isdir(checkpoints) and os.listdir(checkpoints) and not resume:
         raise InputError(f"{args.out} holds checkpoints of an earlier run: continue it with --resume {args.out} "
