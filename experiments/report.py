@@ -2,8 +2,9 @@
 
     python experiments/report.py runs/maze_a runs/maze_b --goals 0.95,2 0.95,2.5 --out runs/maze_report
 
-Each argument is a run directory (or its results.json). Methods met in several runs are merged (their
-seeds pooled); the reference execution time is the pre-trained No-Accel policy's over all runs that have
+Each argument is a run directory (or its results.json). A run that stopped before writing results.json
+(killed, out of time) is read from its log.csv files: the evaluations it made. Methods met in several runs
+are merged (their seeds pooled); the reference execution time is the pre-trained No-Accel policy's over all runs that have
 it. Path efficiency is the demos' mean path length over the policy's (successful rollouts). Writes
 report.md and curves.png under --out and prints the table.
 """
@@ -11,6 +12,8 @@ report.md and curves.png under --out and prints the table.
 from __future__ import annotations
 
 import argparse
+import csv
+import glob
 import json
 import os
 import sys
@@ -24,11 +27,38 @@ from sajax.io import write_text  # noqa: E402
 
 
 def load(path: str) -> dict:
+    if os.path.isdir(path) and not os.path.exists(os.path.join(path, "results.json")):
+        return load_unfinished(path)
     path = os.path.join(path, "results.json") if os.path.isdir(path) else path
     if not os.path.exists(path):
         raise SystemExit(f"error: {path} does not exist (give run directories or their results.json)")
     with open(path) as f:
         return json.load(f)
+
+
+INT_FIELDS = ("iteration", "env_steps", "failed_episodes", "diverged_chunks")
+FLOAT_FIELDS = ("success_rate", "execution_time", "path_length")
+
+
+def load_unfinished(run_dir: str) -> dict:
+    """The results of a run without results.json, rebuilt from its config.json and log*.csv evaluations."""
+    logs = sorted(glob.glob(os.path.join(run_dir, "log*.csv")))
+    if not logs or not os.path.exists(os.path.join(run_dir, "config.json")):
+        raise SystemExit(f"error: {run_dir} has neither results.json nor config.json + log.csv (not a sajax run)")
+    with open(os.path.join(run_dir, "config.json")) as f:
+        config = json.load(f)
+    curves: dict[tuple[str, int], list[dict]] = {}
+    for log in logs:
+        with open(log, newline="") as f:
+            for row in csv.DictReader(f):
+                point = {k: int(row[k]) for k in INT_FIELDS if row.get(k)}
+                point.update({k: float(row[k]) for k in FLOAT_FIELDS if row.get(k)})
+                curves.setdefault((row["method"], int(row["seed"])), []).append(point)
+    runs: dict[str, list[dict]] = {}
+    for (method, seed), curve in curves.items():
+        runs.setdefault(method, []).append({"seed": seed, "curve": curve, "final": curve[-1], "pretrained": curve[0]})
+    return {"task": config["task"], "runs": runs, "reference_time": float("nan"),
+            "eval_episodes": config["args"]["eval_episodes"], "reference_path_length": None}
 
 
 def merge(results: list[dict]) -> dict:

@@ -385,7 +385,7 @@ def _demospeedup_tempos(ctx: _Context, lanes: list[tuple[str, int]], keys: jax.A
 
 
 def _reference_time(lanes: Sequence[tuple[str, int]], curves: list[list[dict]]) -> float:
-    """The pre-trained No-Accel policy's execution time (mean over seeds), else the slowest pre-trained lane."""
+    """The pre-trained No-Accel policy's execution time (mean over seeds), else the mean over every pre-trained lane."""
     noaccel = [c[0]["execution_time"] for (m, _), c in zip(lanes, curves) if m == "noaccel"]
     times = [t for t in (noaccel or [c[0]["execution_time"] for c in curves]) if t == t]
     return float(np.mean(times)) if times else float("nan")

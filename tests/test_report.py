@@ -1,10 +1,14 @@
-"""experiments/report.py: the steps-to-goal table from several runs, N/A when a goal is never reached."""
+"""experiments/report.py: the steps-to-goal table from several runs, N/A when a goal is never reached, and from
+the log of a run that stopped before writing results.json."""
 
 import importlib.util
 import json
 import os
 
 from conftest import ROOT
+
+from sajax import report
+from sajax.pipeline import LOG_FIELDS
 
 
 def report_module():
@@ -40,3 +44,20 @@ def test_table_from_two_runs(tmp_path):
     assert rows["speedaug"][2] == "N/A [0/1]"
     assert rows["speedaug"][5] == "1.50 ± 0.00"  # path efficiency 6 / 4
     assert os.path.getsize(tmp_path / "out" / "curves.png") > 0 and (tmp_path / "out" / "report.md").exists()
+
+
+def test_table_from_an_unfinished_run(tmp_path):
+    """A run killed mid fine-tuning has config.json and log.csv but no results.json: its evaluations still count."""
+    run = tmp_path / "killed"
+    os.makedirs(run)
+    json.dump({"task": "lift", "args": {"eval_episodes": 200}}, open(run / "config.json", "w"))
+    rows = [{"method": m, "seed": 0, **point(steps, failed, success, time)} | {"losses/pg": 0.1}
+            for m, curve in {"noaccel": [(0, 0, 1.0, 50.0), (3200, 9, 1.0, 40.0)],
+                             "speedaug": [(0, 0, 0.99, 34.0), (3200, 4, 1.0, 24.0)]}.items()
+            for steps, failed, success, time in curve]
+    report.write_csv(str(run / "log.csv"), rows, LOG_FIELDS)
+    text = report_module().main([str(run), "--goals", "0.99,2", "--out", str(tmp_path / "out")])
+    assert "pre-trained No-Accel execution time 50.00" in text
+    cells = {line.split("|")[1].strip(): line.split("|")[2].strip() for line in text.splitlines()
+             if line.startswith("| ") and "method" not in line}
+    assert cells == {"noaccel": "N/A [0/1]", "speedaug": "3.2K (4) [1/1]"}
