@@ -70,11 +70,10 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     the home orientation. Per demo: pace in [0.85, 1.2], segment durations and the drop point drawn.
     """
     keys = jax.random.split(key, 4)
-    pace = jax.random.uniform(keys[0], (), jnp.float32, 0.85, 1.2) / speed
-    low = jnp.array([20.0, 12.0, 8.0, 14.0, 30.0, 14.0, 7.0, 10.0])
-    high = jnp.array([26.0, 16.0, 10.0, 18.0, 38.0, 18.0, 9.0, 12.0])
-    approach, descend, close, lift, carry, lower, release, leave = jax.random.uniform(keys[1], (8,), jnp.float32,
-                                                                                        low, high)
+    # approach, descend, close, lift, carry, lower, release, leave
+    durations = scripted.segment_durations(keys[1], scripted.pace(keys[0], speed), low=(20.0, 12.0, 8.0, 14.0, 30.0, 14.0, 7.0, 10.0),
+                                           high=(26.0, 16.0, 10.0, 18.0, 38.0, 18.0, 9.0, 12.0),
+                                           min_steps=(0, 0, 4, 0, 0, 0, 3, 0))
     hover = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
     goal_low, goal_high = jnp.asarray(env.cfg.goal_low), jnp.asarray(env.cfg.goal_high)
     drop_xy = jax.random.uniform(keys[3], (2,), jnp.float32, goal_low[:2] + 0.04, goal_high[:2] - 0.04)
@@ -92,8 +91,6 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     start_quat = scripted.same_hemisphere(env.robot.eef_quat(physics), home)
     quat = jnp.stack([start_quat] + [home] * 8)
     grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
-    durations = jnp.stack([approach * pace, descend * pace, jnp.maximum(close * pace, 4.0), lift * pace,
-                           carry * pace, lower * pace, jnp.maximum(release * pace, 3.0), leave * pace])
     return scripted.Plan(pos=pos, quat=quat, grip=grip, arrive=scripted.arrivals(durations))
 
 

@@ -68,10 +68,10 @@ def demo_plan(env: Lift, key: jax.Array, state: State, speed: float = 1.0) -> sc
     and the grasp turned to the nearest pair of cube faces.
     """
     keys = jax.random.split(key, 4)
-    pace = jax.random.uniform(keys[0], (), jnp.float32, 0.85, 1.2) / speed
-    approach, descend, close, lift = jax.random.uniform(keys[1], (4,), jnp.float32, jnp.array([16.0, 10.0, 8.0, 13.0]),
-                                                        jnp.array([21.0, 14.0, 10.0, 17.0]))
-    pause = jax.random.uniform(keys[2], (), jnp.float32, 0.0, 4.0)
+    pace = scripted.pace(keys[0], speed)
+    approach, descend, close, lift = scripted.segment_durations(keys[1], pace, low=(16.0, 10.0, 8.0, 13.0),
+                                                                high=(21.0, 14.0, 10.0, 17.0), min_steps=(0, 0, 4, 0))
+    pause = jax.random.uniform(keys[2], (), jnp.float32, 0.0, 4.0) * pace
     hover = jax.random.uniform(keys[3], (), jnp.float32, 0.06, 0.10)
     home = jnp.asarray(env.robot.home_quat)
     physics = state.physics
@@ -84,8 +84,7 @@ def demo_plan(env: Lift, key: jax.Array, state: State, speed: float = 1.0) -> sc
     pos = jnp.stack([env.robot.eef_pos(physics), above, above, grasp, grasp, grasp + jnp.array([0.0, 0.0, 0.15])])
     quat = jnp.stack([start_quat] + [grasp_quat] * 5)
     grip = jnp.array([-1.0, -1.0, -1.0, -1.0, 1.0, 1.0])
-    # the gripper needs about 4 control steps to close on the cube whatever the speed
-    durations = jnp.stack([approach * pace, pause * pace, descend * pace, jnp.maximum(close * pace, 4.0), lift * pace])
+    durations = jnp.stack([approach, pause, descend, close, lift])
     return scripted.Plan(pos=pos, quat=quat, grip=grip, arrive=scripted.arrivals(durations))
 
 

@@ -52,6 +52,21 @@ def same_hemisphere(q: jax.Array, reference: jax.Array) -> jax.Array:
     return jnp.where(jnp.sum(q * reference, axis=-1, keepdims=True) < 0, -q, q)
 
 
+def pace(key: jax.Array, speed: float) -> jax.Array:
+    """One demo's overall pace: a factor in [0.85, 1.2] on every duration (an operator's own tempo), / speed."""
+    return jax.random.uniform(key, (), jnp.float32, 0.85, 1.2) / speed
+
+
+def segment_durations(key: jax.Array, pace: jax.Array, low, high, min_steps) -> jax.Array:
+    """Each segment's duration (K,) in control steps: drawn in [low, high], times ``pace``, at least ``min_steps``.
+
+    ``min_steps`` keeps what the physics bounds (the gripper needs ~4 control steps to close, ~3 to open)
+    from shrinking with the speed.
+    """
+    drawn = jax.random.uniform(key, (len(low),), jnp.float32, jnp.asarray(low), jnp.asarray(high))
+    return jnp.maximum(drawn * pace, jnp.asarray(min_steps, jnp.float32))
+
+
 def arrivals(durations: jax.Array) -> jax.Array:
     """Waypoint arrival steps from the durations (W - 1,) of the segments between them."""
     return jnp.concatenate([jnp.zeros((1,), jnp.float32), jnp.cumsum(durations)])

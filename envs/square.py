@@ -76,11 +76,10 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0) -> 
     minimum at any speed.
     """
     keys = jax.random.split(key, 3)
-    pace = jax.random.uniform(keys[0], (), jnp.float32, 0.85, 1.2) / speed
-    low = jnp.array([28.0, 18.0, 10.0, 20.0, 38.0, 24.0, 8.0, 6.0])
-    high = jnp.array([35.0, 23.0, 12.0, 25.0, 48.0, 30.0, 10.0, 8.0])
-    approach, descend, close, lift, carry, lower, release, leave = jax.random.uniform(keys[1], (8,), jnp.float32,
-                                                                                        low, high)
+    # approach, descend, close, lift, carry, lower, release, leave
+    durations = scripted.segment_durations(keys[1], scripted.pace(keys[0], speed), low=(28.0, 18.0, 10.0, 20.0, 38.0, 24.0, 8.0, 6.0),
+                                           high=(35.0, 23.0, 12.0, 25.0, 48.0, 30.0, 10.0, 8.0),
+                                           min_steps=(0, 0, 4, 0, 0, 0, 3, 0))
     hover = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
     home = jnp.asarray(env.robot.home_quat)
     physics = state.physics
@@ -110,8 +109,6 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0) -> 
     quat = jnp.stack([start_quat, grasp_quat, grasp_quat, grasp_quat, grasp_quat, place_quat, place_quat, place_quat,
                       place_quat])
     grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
-    durations = jnp.stack([approach * pace, descend * pace, jnp.maximum(close * pace, 4.0), lift * pace,
-                           carry * pace, lower * pace, jnp.maximum(release * pace, 3.0), leave * pace])
     return scripted.Plan(pos=pos, quat=quat, grip=grip, arrive=scripted.arrivals(durations))
 
 
