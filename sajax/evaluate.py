@@ -1,8 +1,8 @@
 """Evaluation: success rate, execution time and goal tracking over many parallel rollouts.
 
 Shapes:
-    E   evaluation episodes, run as E parallel envs, one episode each
-    T   chunk steps, enough to reach the env's time limit
+    E   evaluation episodes, run as E parallel envs, one episode each (chunk steps until all have ended,
+        at most enough to reach the env's time limit)
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import jax.numpy as jnp
 
 from envs.core import Env
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers, TempoFn, collect
+from sajax.rollout import Normalisers, TempoFn, act_and_step
 
 
 def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, finetuned: Any, key: jax.Array,
@@ -28,13 +28,30 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
     """
     key_reset, key_roll = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(key_reset, num_episodes))
-    num_chunks = math.ceil(env.time_limit / policy.exec_horizon)
-    _, traj = collect(policy, env, norms, frozen, finetuned, state, key_roll, num_chunks, deterministic, tempo_fn)
-    ended = traj.done | traj.truncated  # (T, E)
-    first = jnp.argmax(ended, axis=0)
-    columns = jnp.arange(num_episodes)
-    success = traj.done[first, columns] & ended.any(axis=0)
-    length = traj.episode_length[first, columns].astype(jnp.float32)
+    keys = jax.random.split(key_roll, math.ceil(env.time_limit / policy.exec_horizon))
+
+    def act(env_state, key):
+        return act_and_step(policy, env, norms, frozen, finetuned, env_state, key, deterministic, tempo_fn)
+
+    def chunk_step(carry):
+        i, env_state, ended, success, length, metrics = carry
+        env_state, step = act(env_state, keys[i])
+        newly = (step.done | step.truncated) & ~ended  # (E,) first episodes that end in this chunk
+
+        def keep_first(new, old):
+            return jnp.where(newly.reshape(newly.shape + (1,) * (new.ndim - 1)), new, old)
+
+        return (i + 1, env_state, ended | newly, keep_first(step.done, success),
+                keep_first(step.episode_length, length), jax.tree.map(keep_first, step.final_metrics, metrics))
+
+    # Stop once every first episode has ended: most end long before the time limit (Lift: ~50 of 400 steps).
+    final_metrics = jax.eval_shape(act, state, keys[0])[1].final_metrics
+    no = jnp.zeros(num_episodes, bool)
+    carry = (jnp.int32(0), state, no, no, jnp.zeros(num_episodes, jnp.int32),
+             jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), final_metrics))
+    _, _, ended, success, length, metrics = jax.lax.while_loop(
+        lambda carry: (carry[0] < keys.shape[0]) & ~carry[2].all(), chunk_step, carry)
+    length = length.astype(jnp.float32)
     successes = success.sum()
     mean_of_successes = lambda x: jnp.where(successes > 0, (x * success).sum() / jnp.maximum(successes, 1), jnp.nan)  # noqa: E731
     result = {
@@ -42,8 +59,8 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
         "execution_time": mean_of_successes(length),
         "lengths": jnp.where(success, length, jnp.nan),
     }
-    if "path_length" in traj.final_metrics:
-        result["path_length"] = mean_of_successes(traj.final_metrics["path_length"][first, columns])
+    if "path_length" in metrics:
+        result["path_length"] = mean_of_successes(metrics["path_length"])
     return result
 
 

@@ -1,0 +1,54 @@
+"""evaluate(): each env's first episode counts, success and length as the env reports them, whether the
+rollout stops early (every first episode over) or runs to the time limit."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import sajax  # noqa: F401  (applies the CPU XLA fix first)
+from envs.core import State, finish_step
+from sajax.data import Normaliser
+from sajax.evaluate import evaluate
+from sajax.policy import PolicySpec
+from sajax.rollout import Normalisers
+
+
+class Countdown:
+    """Ignores its actions: an episode lasts a drawn number of steps and succeeds when that number is even;
+    odd ones run into the time limit. Its path_length metric is the drawn number."""
+
+    observation_size, action_size, time_limit = 1, 2, 24
+
+    def reset(self, key):
+        key, draw = jax.random.split(key)
+        length = jax.random.randint(draw, (), 3, 20)
+        return State(physics=length, obs=jnp.zeros(1), reward=jnp.float32(0), done=jnp.bool_(False),
+                     truncated=jnp.bool_(False), steps=jnp.int32(0), key=key,
+                     metrics={"success": jnp.float32(0), "path_length": length.astype(jnp.float32)})
+
+    def step(self, state, action):
+        success = (state.steps + 1 == state.physics) & (state.physics % 2 == 0)
+        return finish_step(self, state, state.physics, state.obs, success)
+
+
+def expected(env, key, num_episodes):
+    """The first episodes' outcomes, straight from the reset draws."""
+    lengths = np.asarray(jax.vmap(env.reset)(jax.random.split(jax.random.split(key)[0], num_episodes)).physics)
+    success = lengths % 2 == 0
+    return success.mean(), lengths[success].mean()
+
+
+def test_first_episodes_are_counted_once():
+    env, num_episodes, key = Countdown(), 64, jax.random.key(3)
+    policy = PolicySpec(obs_dim=1, action_dim=2, horizon=4, exec_horizon=2, denoiser="mlp", mlp_hidden=(8,),
+                        denoising_steps=2, finetuned_steps=1)
+    params = policy.init(jax.random.key(0))
+    unit = Normaliser(low=-jnp.ones(2), high=jnp.ones(2))
+    norms = Normalisers(obs=Normaliser(low=-jnp.ones(1), high=jnp.ones(1)), action=unit)
+    result = jax.jit(lambda k: evaluate(policy, env, norms, params, params, k, num_episodes))(key)
+    success_rate, execution_time = expected(env, key, num_episodes)
+    assert 0.2 < success_rate < 0.8  # both kinds of episode are there
+    np.testing.assert_allclose(result["success_rate"], success_rate)
+    np.testing.assert_allclose(result["execution_time"], execution_time, rtol=1e-6)
+    np.testing.assert_allclose(result["path_length"], execution_time, rtol=1e-6)  # the metric at each first end
+    assert np.isnan(result["lengths"]).sum() == round((1 - success_rate) * num_episodes)
