@@ -44,7 +44,8 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
         return (i + 1, env_state, ended | newly, keep_first(step.done, success),
                 keep_first(step.episode_length, length), jax.tree.map(keep_first, step.final_metrics, metrics))
 
-    # Stop once every first episode has ended: most end long before the time limit (Lift: ~50 of 400 steps).
+    # Stop once every first episode has ended: when all succeed (a fine-tuned Lift policy: ~50 of 400 steps),
+    # the rest of the time limit is skipped; one failing episode still runs it to the end.
     final_metrics = jax.eval_shape(act, state, keys[0])[1].final_metrics
     no = jnp.zeros(num_episodes, bool)
     carry = (jnp.int32(0), state, no, no, jnp.zeros(num_episodes, jnp.int32),
