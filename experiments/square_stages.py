@@ -1,0 +1,97 @@
+"""Where a pre-trained Square policy fails: how many rollouts grasp and lift the nut, bring it over the peg,
+and finish (robosuite's success: on the peg, released).
+
+    python experiments/square_stages.py runs/square --episodes 64
+    python experiments/square_stages.py runs/square --pretrain-steps 30000   # continue pre-training first
+
+Reads the run's config.json and its pre-training checkpoint (``RUN/checkpoints/pretrain``). With
+``--pretrain-steps`` above the checkpoint's, pre-training continues there to that total (the learning-rate
+schedule is re-spread over the new total) and the checkpoint advances, so a later call can go further.
+Rollouts are deterministic (as in the pipeline's evaluation), one episode per env, every lane of the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import operator
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import sajax  # noqa: F401  (the CPU XLA flag, before JAX initialises)
+from sajax import data, pipeline, pretrain
+from sajax.checkpoint import Checkpointer
+from sajax.rollout import Normalisers, act_and_step
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+LIFTED = 0.05  # m of nut above its resting height that count as lifted
+STAGES = ("lifted", "over the peg, lifted", "in the success region", "success")
+
+
+def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
+    """The run's (method, seed) lanes and their EMA params (stacked over lanes), the normalisers, the step count."""
+    with open(os.path.join(run_dir, "config.json")) as f:
+        config = json.load(f)
+    args = pipeline.Args(**{**config["args"], "method": tuple(config["args"]["method"])})
+    lanes = [(m, s) for m in args.method if m != "speedtuning" for s in range(args.seeds)]
+    if any(m == "demospeedup" for m, _ in lanes):
+        raise SystemExit("error: DemoSpeedup lanes are pre-trained on per-frame tempos; leave them out of this tool")
+    demos = pipeline.load_or_make_demos(task, args)
+    dataset = data.ChunkDataset.from_demos(demos)
+    cfg = pretrain.PretrainConfig(**config["pretrain"])
+    cfg = dataclasses.replace(cfg, steps=max(steps or cfg.steps, cfg.steps))
+    tempos = np.asarray([pretrain.tempo_range(m, args.vmax, args.v) for m, _ in lanes], np.float32)
+    policy = dataclasses.replace(task.policy, **{k: tuple(v) if isinstance(v, list) else v
+                                                 for k, v in config["policy"].items()})
+    state, _ = pretrain.pretrain(cfg, policy, dataset, pipeline._lane_keys(lanes, 0), jnp.asarray(tempos[:, 0]),
+                                 jnp.asarray(tempos[:, 1]),
+                                 checkpointer=Checkpointer(os.path.join(run_dir, "checkpoints", "pretrain")))
+    return lanes, policy, state.ema_params, Normalisers(dataset.obs_norm, dataset.action_norm), cfg.steps
+
+
+def stages(env, policy, params, norms, episodes: int, key: jax.Array) -> dict[str, float]:
+    """Fraction of first episodes that reach each of STAGES."""
+    num_chunks = -(-env.time_limit // policy.exec_horizon)
+
+    def chunk(state, key):
+        nut = jax.vmap(lambda p: env.object_pose(p)[0])(state.physics)  # at the chunk's start
+        state, step = act_and_step(policy, env, norms, params, params, state, key, deterministic=True)
+        return state, (nut, step.done, step.done | step.truncated)
+
+    run = jax.jit(lambda key: jax.lax.scan(chunk, jax.vmap(env.reset)(jax.random.split(key, episodes)),
+                                           jax.random.split(jax.random.fold_in(key, 1), num_chunks))[1])
+    nut, done, ended = (np.asarray(x) for x in run(key))
+    alive = np.cumsum(ended, axis=0) - ended == 0  # (T, E): the first episode is still going at this chunk
+    rest = nut[1].copy()  # after the first chunk the nut has fallen onto the table
+    height = nut[..., 2] - rest[None, :, 2]
+    over_peg = np.abs(nut[..., :2] - np.asarray(env.peg_xy)).max(axis=-1) < env.cfg.on_peg_xy
+    lifted = alive & (height > LIFTED)
+    in_region = alive & over_peg & (nut[..., 2] < env.cfg.table_height + env.cfg.on_peg_height)
+    success = (alive & done).any(axis=0)
+    reached = [lifted.any(0), (lifted & over_peg).any(0), in_region.any(0) | success, success]
+    return {name: float(r.mean()) for name, r in zip(STAGES, reached)}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", help="a square_dppo.py run directory (config.json + checkpoints/pretrain)")
+    parser.add_argument("--episodes", type=int, default=64)
+    parser.add_argument("--pretrain-steps", type=int, default=None, help="continue pre-training to this total first")
+    args = parser.parse_args(argv)
+    task = pipeline.load_task(os.path.join(ROOT, "experiments", "square_dppo.py"))
+    lanes, policy, params, norms, steps = pretrained_lanes(args.run, task, args.pretrain_steps)
+    env = task.make_env()
+    print(f"{args.run}: {steps} pre-training steps, {args.episodes} rollouts per lane")
+    print("| lane | " + " | ".join(STAGES) + " |\n|---|" + "---|" * len(STAGES))
+    for i, (method, seed) in enumerate(lanes):
+        lane_params = jax.tree.map(operator.itemgetter(i), params)
+        reached = stages(env, policy, lane_params, norms, args.episodes, jax.random.key(100 + i))
+        print(f"| {method} {seed} | " + " | ".join(f"{reached[s]:.2f}" for s in STAGES) + " |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
