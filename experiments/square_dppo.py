@@ -24,7 +24,8 @@ TASK = pipeline.Task(
     # The paper's horizons; an MLP denoiser as in DPPO's robomimic configs (--denoiser unet: the paper's U-Net).
     policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512),
                       channels=(64, 128)),
-    pretrain=pretrain.PretrainConfig(steps=10_000, lr=3e-4, lr_final=1e-5),
+    # 100K steps: at 10K the pre-trained policies succeed in 0-3 % of rollouts, at 100K in 25-28 % (docs/RESULTS.md)
+    pretrain=pretrain.PretrainConfig(steps=100_000, lr=3e-4, lr_final=1e-5),
     # 1024 envs x 8 chunks x 8 actions = 64K env steps per iteration (the paper: 61440 / batch 3840).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=8, minibatch_size=2048, actor_lr=1e-5),
     goals=((0.97, 1.5), (0.97, 2.0), (0.97, 2.5)),

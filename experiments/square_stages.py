@@ -33,7 +33,7 @@ STAGES = ("lifted", "over the peg, lifted", "in the success region", "success")
 
 
 def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
-    """The run's (method, seed) lanes and their EMA params (stacked over lanes), the normalisers, the step count."""
+    """The run's (method, seed) lanes, their EMA params (stacked over lanes), the normalisers, the steps done."""
     with open(os.path.join(run_dir, "config.json")) as f:
         config = json.load(f)
     args = pipeline.Args(**{**config["args"], "method": tuple(config["args"]["method"])})
@@ -47,10 +47,11 @@ def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
     tempos = np.asarray([pretrain.tempo_range(m, args.vmax, args.v) for m, _ in lanes], np.float32)
     policy = dataclasses.replace(task.policy, **{k: tuple(v) if isinstance(v, list) else v
                                                  for k, v in config["policy"].items()})
+    checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints", "pretrain"))
     state, _ = pretrain.pretrain(cfg, policy, dataset, pipeline._lane_keys(lanes, 0), jnp.asarray(tempos[:, 0]),
-                                 jnp.asarray(tempos[:, 1]),
-                                 checkpointer=Checkpointer(os.path.join(run_dir, "checkpoints", "pretrain")))
-    return lanes, policy, state.ema_params, Normalisers(dataset.obs_norm, dataset.action_norm), cfg.steps
+                                 jnp.asarray(tempos[:, 1]), checkpointer=checkpointer)
+    done = checkpointer.latest_step() * cfg.steps_per_call  # an earlier call may have gone beyond cfg.steps
+    return lanes, policy, state.ema_params, Normalisers(dataset.obs_norm, dataset.action_norm), done
 
 
 def stages(env, policy, params, norms, episodes: int, key: jax.Array) -> dict[str, float]:
