@@ -37,7 +37,7 @@ def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
     with open(os.path.join(run_dir, "config.json")) as f:
         config = json.load(f)
     args = pipeline.Args(**{**config["args"], "method": tuple(config["args"]["method"])})
-    lanes = [(m, s) for m in args.method if m != "speedtuning" for s in range(args.seeds)]
+    lanes = pipeline.dppo_lanes(args)
     if any(m == "demospeedup" for m, _ in lanes):
         raise SystemExit("error: DemoSpeedup lanes are pre-trained on per-frame tempos; leave them out of this tool")
     demos = pipeline.load_or_make_demos(task, args)

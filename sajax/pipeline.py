@@ -181,9 +181,8 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     mesh = sharding.make_mesh(args.devices, args.seed_shards)
     ctx = _Context(task, args, policy, env, norms, dataset, demos, pre_cfg, checkpoints, mesh)
     phases = []
-    dppo_methods = [m for m in args.method if m != "speedtuning"]
-    if dppo_methods:
-        phases.append(_dppo_phase(ctx, [(m, s) for m in dppo_methods for s in range(args.seeds)], ft_cfg))
+    if dppo_lanes(args):
+        phases.append(_dppo_phase(ctx, dppo_lanes(args), ft_cfg))
     if "speedtuning" in args.method:
         phases.append(_speedtuning_phase(ctx, [("speedtuning", s) for s in range(args.seeds)]))
     lanes, curves, timings = [], [], {}
@@ -238,6 +237,11 @@ class _Phase:
     iterate: Callable  # vmapped, unjitted: state -> (state, metrics)
     evaluate: Callable  # vmapped, jitted: (state, keys) -> results
     shardings: Callable[[Any], Any]
+
+
+def dppo_lanes(args: Args) -> list[tuple[str, int]]:
+    """The (method, seed) lanes of the DPPO phase, in the order they are vmapped (SpeedTuning runs apart)."""
+    return [(m, s) for m in args.method if m != "speedtuning" for s in range(args.seeds)]
 
 
 def _lane_keys(lanes, salt: int) -> jax.Array:
