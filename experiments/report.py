@@ -56,7 +56,7 @@ def load_unfinished(run_dir: str) -> dict:
                 curves.setdefault((row["method"], int(row["seed"])), []).append(point)
     runs: dict[str, list[dict]] = {}
     for (method, seed), curve in curves.items():
-        runs.setdefault(method, []).append({"seed": seed, "curve": curve, "final": curve[-1], "pretrained": curve[0]})
+        runs.setdefault(method, []).append(report.seed_record(seed, curve))
     return {"task": config["task"], "runs": runs, "reference_time": float("nan"),
             "eval_episodes": config["args"]["eval_episodes"], "reference_path_length": None}
 

@@ -19,7 +19,6 @@ import operator
 import os
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 import sajax  # noqa: F401  (the CPU XLA flag, before JAX initialises)
@@ -44,12 +43,10 @@ def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
     dataset = data.ChunkDataset.from_demos(demos)
     cfg = pretrain.PretrainConfig(**config["pretrain"])
     cfg = dataclasses.replace(cfg, steps=max(steps or cfg.steps, cfg.steps))
-    tempos = np.asarray([pretrain.tempo_range(m, args.vmax, args.v) for m, _ in lanes], np.float32)
     policy = dataclasses.replace(task.policy, **{k: tuple(v) if isinstance(v, list) else v
                                                  for k, v in config["policy"].items()})
     checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints", "pretrain"))
-    state, _ = pretrain.pretrain(cfg, policy, dataset, pipeline._lane_keys(lanes, 0), jnp.asarray(tempos[:, 0]),
-                                 jnp.asarray(tempos[:, 1]), checkpointer=checkpointer)
+    state, _ = pipeline.pretrain_dppo_lanes(args, lanes, policy, cfg, dataset, checkpointer)
     done = checkpointer.latest_step() * cfg.steps_per_call  # an earlier call may have gone beyond cfg.steps
     return lanes, policy, state.ema_params, Normalisers(dataset.obs_norm, dataset.action_norm), done
 

@@ -196,8 +196,7 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     reference = _reference_time(lanes, curves)
     for (method, seed), curve in zip(lanes, curves):
         goals = [evaluate.steps_to_goal(curve, s, x, reference) for s, x in task.goals]
-        runs[method].append({"seed": seed, "curve": curve, "goals": goals,
-                             "final": curve[-1], "pretrained": curve[0]})
+        runs[method].append(report.seed_record(seed, curve, goals=goals))
     results = {"task": task.name, "methods": list(args.method), "seeds": args.seeds, "eval_episodes": args.eval_episodes,
                "reference_time": reference, "goals": [list(g) for g in task.goals], "runs": runs,
                "demospeedup": timings.get("dppo/demospeedup", {}),
@@ -249,10 +248,23 @@ def _lane_keys(lanes, salt: int) -> jax.Array:
     return jax.vmap(lambda k: jax.random.fold_in(k, salt))(keys)
 
 
+_DPPO_SALT = 0  # the DPPO phase's lane keys (pre-training, fine-tuning, DemoSpeedup's tempos all fold from them)
+
+
+def pretrain_dppo_lanes(args: Args, lanes: list[tuple[str, int]], policy: PolicySpec, cfg: pretrain.PretrainConfig,
+                        dataset: data.ChunkDataset, checkpointer: Checkpointer, row_tempo: np.ndarray | None = None,
+                        mesh: Any = None) -> tuple[pretrain.PretrainState, dict]:
+    """Pre-trains the DPPO phase's lanes side by side (each method's tempo range, each seed's key), or continues
+    the pre-training in ``checkpointer``; returns ``pretrain.pretrain``'s (state, log)."""
+    tempos = np.asarray([pretrain.tempo_range(m, args.vmax, args.v) for m, _ in lanes], np.float32)
+    return pretrain.pretrain(cfg, policy, dataset, _lane_keys(lanes, _DPPO_SALT), jnp.asarray(tempos[:, 0]),
+                             jnp.asarray(tempos[:, 1]), row_tempo=None if row_tempo is None else jnp.asarray(row_tempo),
+                             progress=args.progress, checkpointer=checkpointer, mesh=mesh)
+
+
 def _dppo_phase(ctx: _Context, lanes: list[tuple[str, int]], ft_cfg: dppo.DPPOConfig) -> _Phase:
     sharding.check_divisible(ctx.mesh, len(lanes), ft_cfg.num_envs)
-    tempos = np.asarray([pretrain.tempo_range(m, ctx.args.vmax, ctx.args.v) for m, _ in lanes], np.float32)
-    keys = _lane_keys(lanes, 0)
+    keys = _lane_keys(lanes, _DPPO_SALT)
     init, iterate = dppo.make_finetune(ft_cfg, ctx.policy, ctx.env, ctx.norms)
     init = jax.jit(jax.vmap(init))
     ft_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
@@ -261,10 +273,9 @@ def _dppo_phase(ctx: _Context, lanes: list[tuple[str, int]], ft_cfg: dppo.DPPOCo
         timings = {}
         row_tempo, timings["demospeedup"] = _demospeedup_tempos(ctx, lanes, keys)
         begin = time.perf_counter()
-        pre, timings["pretrain_log"] = pretrain.pretrain(
-            ctx.pre_cfg, ctx.policy, ctx.dataset, keys, jnp.asarray(tempos[:, 0]), jnp.asarray(tempos[:, 1]),
-            row_tempo=jnp.asarray(row_tempo), progress=ctx.args.progress,
-            checkpointer=Checkpointer(os.path.join(ctx.checkpoints, "pretrain")), mesh=ctx.mesh)
+        pre, timings["pretrain_log"] = pretrain_dppo_lanes(
+            ctx.args, lanes, ctx.policy, ctx.pre_cfg, ctx.dataset,
+            Checkpointer(os.path.join(ctx.checkpoints, "pretrain")), row_tempo=row_tempo, mesh=ctx.mesh)
         timings["pretrain_s"] = time.perf_counter() - begin
         return init(ft_keys, pre.ema_params), timings
 

@@ -14,6 +14,11 @@ import numpy as np
 from sajax.io import atomic_path, write_text
 
 
+def seed_record(seed: int, curve: list[dict], **extra) -> dict:
+    """One seed's entry under ``results["runs"][method]``: its curve, the pre-trained (first) and final points."""
+    return {"seed": seed, "curve": curve, **extra, "final": curve[-1], "pretrained": curve[0]}
+
+
 def mean_ci(values: Sequence[float]) -> tuple[float, float]:
     """Mean and half-width of the 95 % Student-t confidence interval (0 for a single seed); NaNs dropped."""
     x = np.asarray([v for v in values if v == v], np.float64)
