@@ -23,7 +23,8 @@ TASK = pipeline.Task(
     obs_splits=can.OBS_SPLITS,
     # The paper's horizons; an MLP denoiser as in DPPO's robomimic configs (--denoiser unet: the paper's U-Net).
     policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512)),
-    pretrain=pretrain.PretrainConfig(steps=10_000, lr=3e-4, lr_final=1e-5),
+    # 100K steps: at 10K the pre-trained policies succeed in 6-27 % of rollouts, at 100K in 84-89 % (docs/RESULTS.md)
+    pretrain=pretrain.PretrainConfig(steps=100_000, lr=3e-4, lr_final=1e-5),
     # 1024 envs x 6 chunks x 8 actions = 49K env steps per iteration (the paper: 23040 / batch 1440).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=6, minibatch_size=2048, actor_lr=1e-5),
     goals=((0.99, 2.0), (0.99, 3.0)),
