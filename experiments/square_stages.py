@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import operator
 import os
 
@@ -33,9 +32,7 @@ STAGES = ("lifted", "over the peg, lifted", "in the success region", "success")
 
 def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
     """The run's (method, seed) lanes, their EMA params (stacked over lanes), the normalisers, the steps done."""
-    with open(os.path.join(run_dir, "config.json")) as f:
-        config = json.load(f)
-    args = pipeline.Args(**{**config["args"], "method": tuple(config["args"]["method"])})
+    config, args = pipeline.saved_run(run_dir)
     lanes = pipeline.dppo_lanes(args)
     if any(m == "demospeedup" for m, _ in lanes):
         raise SystemExit("error: DemoSpeedup lanes are pre-trained on per-frame tempos; leave them out of this tool")

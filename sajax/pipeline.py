@@ -406,16 +406,19 @@ def _reference_time(lanes: Sequence[tuple[str, int]], curves: list[list[dict]]) 
     return float(np.mean(times)) if times else float("nan")
 
 
+def saved_run(run_dir: str) -> tuple[dict, Args]:
+    """A run directory's config.json (every resolved setting) and the ``Args`` the run was started with."""
+    with open(os.path.join(run_dir, "config.json")) as f:
+        config = json.load(f)
+    return config, Args(**{**config["args"], "method": tuple(config["args"]["method"])})  # JSON made it a list
+
+
 def resumed_args(args: Args) -> Args:
     """The saved ``Args`` of the run in ``args.resume``, with the loop lengths and progress of ``args``."""
-    path = os.path.join(args.resume, "config.json")
-    if not os.path.exists(path):
+    if not os.path.exists(os.path.join(args.resume, "config.json")):
         raise InputError(f"--resume {args.resume}: no config.json there (not a sajax run directory)")
-    with open(path) as f:
-        saved = json.load(f)["args"]
-    saved.update(out=args.resume, resume=None, iterations=args.iterations, eval_every=args.eval_every,
-                 progress=args.progress, method=tuple(saved["method"]))
-    return Args(**saved)
+    return dataclasses.replace(saved_run(args.resume)[1], out=args.resume, resume=None, iterations=args.iterations,
+                               eval_every=args.eval_every, progress=args.progress)
 
 
 def load_task(path: str) -> Task:
