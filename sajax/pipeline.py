@@ -181,8 +181,8 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     mesh = sharding.make_mesh(args.devices, args.seed_shards)
     ctx = _Context(task, args, policy, env, norms, dataset, demos, pre_cfg, checkpoints, mesh)
     phases = []
-    if dppo_lanes(args):
-        phases.append(_dppo_phase(ctx, dppo_lanes(args), ft_cfg))
+    if dppo_phase_lanes := dppo_lanes(args):
+        phases.append(_dppo_phase(ctx, dppo_phase_lanes, ft_cfg))
     if "speedtuning" in args.method:
         phases.append(_speedtuning_phase(ctx, [("speedtuning", s) for s in range(args.seeds)]))
     lanes, curves, timings = [], [], {}
@@ -248,7 +248,9 @@ def _lane_keys(lanes, salt: int) -> jax.Array:
     return jax.vmap(lambda k: jax.random.fold_in(k, salt))(keys)
 
 
-_DPPO_SALT = 0  # the DPPO phase's lane keys (pre-training, fine-tuning, DemoSpeedup's tempos all fold from them)
+def dppo_lane_keys(lanes: list[tuple[str, int]]) -> jax.Array:
+    """The DPPO phase's (S,) lane keys: pre-training, fine-tuning and DemoSpeedup's tempos all fold from them."""
+    return _lane_keys(lanes, 0)
 
 
 def pretrain_dppo_lanes(args: Args, lanes: list[tuple[str, int]], policy: PolicySpec, cfg: pretrain.PretrainConfig,
@@ -257,14 +259,14 @@ def pretrain_dppo_lanes(args: Args, lanes: list[tuple[str, int]], policy: Policy
     """Pre-trains the DPPO phase's lanes side by side (each method's tempo range, each seed's key), or continues
     the pre-training in ``checkpointer``; returns ``pretrain.pretrain``'s (state, log)."""
     tempos = np.asarray([pretrain.tempo_range(m, args.vmax, args.v) for m, _ in lanes], np.float32)
-    return pretrain.pretrain(cfg, policy, dataset, _lane_keys(lanes, _DPPO_SALT), jnp.asarray(tempos[:, 0]),
+    return pretrain.pretrain(cfg, policy, dataset, dppo_lane_keys(lanes), jnp.asarray(tempos[:, 0]),
                              jnp.asarray(tempos[:, 1]), row_tempo=None if row_tempo is None else jnp.asarray(row_tempo),
                              progress=args.progress, checkpointer=checkpointer, mesh=mesh)
 
 
 def _dppo_phase(ctx: _Context, lanes: list[tuple[str, int]], ft_cfg: dppo.DPPOConfig) -> _Phase:
     sharding.check_divisible(ctx.mesh, len(lanes), ft_cfg.num_envs)
-    keys = _lane_keys(lanes, _DPPO_SALT)
+    keys = dppo_lane_keys(lanes)
     init, iterate = dppo.make_finetune(ft_cfg, ctx.policy, ctx.env, ctx.norms)
     init = jax.jit(jax.vmap(init))
     ft_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
