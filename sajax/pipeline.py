@@ -332,7 +332,13 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
                                      "restore the original file to resume")
     log_path = os.path.join(args.out, f"log_{phase.name}.csv" if phase.name != "dppo" else "log.csv")
 
+    bar = tqdm(range(first, args.iterations + 1), desc=f"{phase.name} x{len(phase.lanes)}", disable=not args.progress,
+               initial=first - 1, total=args.iterations)
+    methods = sorted({m for m, _ in phase.lanes})
+
     def record(iteration: int, metrics: dict | None):
+        # one jitted call with no progress of its own (on CPU a Square evaluation takes minutes): say so
+        bar.set_postfix_str(f"evaluating {args.eval_episodes} rollouts x {len(phase.lanes)}", refresh=True)
         keys = jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(phase.keys)
         result = jax.device_get(phase.evaluate(state, keys))
         steps, failed, diverged = jax.device_get((state.env_steps, state.failed_episodes, state.diverged_chunks))
@@ -348,7 +354,8 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
         report.write_csv(log_path, rows, LOG_FIELDS)
         checkpointer.save(iteration, {"state": state, "normalisers": ctx.norms},
                           {"curves": curves, "rows": rows, "timings": timings})
-        return result
+        bar.set_postfix({m: f"{np.mean([result['success_rate'][i] for i, lane in enumerate(phase.lanes) if lane[0] == m]):.2f}"
+                         for m in methods})
 
     shardings = phase.shardings(state)
     state = jax.device_put(state, shardings)
@@ -357,16 +364,13 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
                       donate_argnums=0)
     if first == 1:
         record(0, None)
-    bar = tqdm(range(first, args.iterations + 1), desc=f"{phase.name} x{len(phase.lanes)}", disable=not args.progress,
-               initial=first - 1, total=args.iterations)
     begin = time.perf_counter()
-    methods = sorted({m for m, _ in phase.lanes})
     for iteration in bar:
         state, metrics = iterate(state)
+        # wait for it, so that the bar counts finished iterations rather than dispatched ones
+        jax.block_until_ready(metrics)
         if iteration % args.eval_every == 0 or iteration == args.iterations:
-            result = record(iteration, jax.device_get(metrics))
-            bar.set_postfix({m: f"{np.mean([result['success_rate'][i] for i, lane in enumerate(phase.lanes) if lane[0] == m]):.2f}"
-                             for m in methods})
+            record(iteration, jax.device_get(metrics))
     jax.block_until_ready(state)
     timings["finetune_s"] = timings.get("finetune_s", 0.0) + time.perf_counter() - begin
     checkpointer.close()
