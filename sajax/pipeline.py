@@ -320,7 +320,8 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
     checkpointer = Checkpointer(os.path.join(ctx.checkpoints, phase.name))
     curves: list[list[dict]] = [[] for _ in phase.lanes]
     rows: list[dict] = []
-    if checkpointer.latest_step() is None:
+    fresh = checkpointer.latest_step() is None
+    if fresh:
         state, timings = phase.start()
         first = 1
     else:  # resume: the state holds the frozen pre-trained params; the normalisers come saved
@@ -362,7 +363,7 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
     metric_shardings = sharding.lane_shardings(jax.eval_shape(phase.iterate, state)[1], ctx.mesh)
     iterate = jax.jit(phase.iterate, in_shardings=(shardings,), out_shardings=(shardings, metric_shardings),
                       donate_argnums=0)
-    if first == 1:
+    if fresh:  # the pre-trained policies' point (a run resumed from its iteration-0 checkpoint has it)
         record(0, None)
     begin = time.perf_counter()
     for iteration in bar:

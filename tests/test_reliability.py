@@ -100,11 +100,15 @@ def runs(tmp_path_factory):
         whole = pipeline.run(task, args("whole", 4))
         again = pipeline.run(task, args("again", 4))
         pipeline.run(task, args("split", 2))  # as if killed after its iteration-2 checkpoint
-        resumed = pipeline.run(task, pipeline.resumed_args(dataclasses.replace(args("x", 4), resume=str(root / "split"))),
-                               resume=True)
+        # as if killed after the pre-trained policies' evaluation (the iteration-0 checkpoint)
+        shutil.copytree(root / "split", root / "split0")
+        shutil.rmtree(root / "split0" / "checkpoints" / "dppo" / "2")
+        resume = lambda out: pipeline.run(  # noqa: E731
+            task, pipeline.resumed_args(dataclasses.replace(args("x", 4), resume=str(root / out))), resume=True)
+        resumed, resumed_from_0 = resume("split"), resume("split0")
     finally:
         os.chdir(cwd)
-    return root, whole, again, resumed
+    return root, whole, again, resumed, resumed_from_0
 
 
 def curves(results):
@@ -113,15 +117,16 @@ def curves(results):
 
 @pytest.mark.slow
 def test_same_seed_same_results(runs):
-    _, whole, again, _ = runs
+    _, whole, again, _, _ = runs
     assert curves(whole) == curves(again)
 
 
 @pytest.mark.slow
 def test_interrupted_and_resumed_run_matches_the_uninterrupted_one(runs):
-    root, whole, _, resumed = runs
-    assert curves(resumed) == curves(whole)
-    assert open(root / "split" / "log.csv").read() == open(root / "whole" / "log.csv").read()
+    root, whole, _, resumed, resumed_from_0 = runs
+    for out, results in (("split", resumed), ("split0", resumed_from_0)):
+        assert curves(results) == curves(whole), out
+        assert open(root / out / "log.csv").read() == open(root / "whole" / "log.csv").read(), out
 
 
 @pytest.mark.slow
