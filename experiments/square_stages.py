@@ -23,6 +23,7 @@ import numpy as np
 import sajax  # noqa: F401  (the CPU XLA flag, before JAX initialises)
 from sajax import data, pipeline, pretrain
 from sajax.checkpoint import Checkpointer
+from sajax.errors import InputError
 from sajax.rollout import Normalisers, act_and_step
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -78,7 +79,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--pretrain-steps", type=int, default=None, help="continue pre-training to this total first")
     args = parser.parse_args(argv)
     task = pipeline.load_task(os.path.join(ROOT, "experiments", "square_dppo.py"))
-    lanes, policy, params, norms, steps = pretrained_lanes(args.run, task, args.pretrain_steps)
+    try:
+        lanes, policy, params, norms, steps = pretrained_lanes(args.run, task, args.pretrain_steps)
+    except InputError as err:  # not a run directory: one line, no traceback
+        raise SystemExit(f"error: {err}") from None
     env = task.make_env()
     print(f"{args.run}: {steps} pre-training steps, {args.episodes} rollouts per lane")
     print("| lane | " + " | ".join(STAGES) + " |\n|---|" + "---|" * len(STAGES))

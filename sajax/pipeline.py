@@ -415,15 +415,16 @@ def _reference_time(lanes: Sequence[tuple[str, int]], curves: list[list[dict]]) 
 
 def saved_run(run_dir: str) -> tuple[dict, Args]:
     """A run directory's config.json (every resolved setting) and the ``Args`` the run was started with."""
-    with open(os.path.join(run_dir, "config.json")) as f:
+    path = os.path.join(run_dir, "config.json")
+    if not os.path.exists(path):
+        raise InputError(f"{run_dir}: no config.json there (not a sajax run directory)")
+    with open(path) as f:
         config = json.load(f)
     return config, Args(**{**config["args"], "method": tuple(config["args"]["method"])})  # JSON made it a list
 
 
 def resumed_args(args: Args) -> Args:
     """The saved ``Args`` of the run in ``args.resume``, with the loop lengths and progress of ``args``."""
-    if not os.path.exists(os.path.join(args.resume, "config.json")):
-        raise InputError(f"--resume {args.resume}: no config.json there (not a sajax run directory)")
     return dataclasses.replace(saved_run(args.resume)[1], out=args.resume, resume=None, iterations=args.iterations,
                                eval_every=args.eval_every, progress=args.progress)
 
