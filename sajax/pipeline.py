@@ -142,7 +142,7 @@ def load_or_make_demos(task: Task, args: Args) -> list:
 LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",
               "execution_time", "path_length", "train/success_rate", "train/episode_length", "losses/pg", "losses/v",
               "diag/approx_kl", "diag/clipfrac", "diag/explained_variance", "train/updates_per_env_step",
-              "losses/q", "train/epsilon", "train/mean_tempo")
+              "losses/q", "train/epsilon", "train/mean_tempo", "finetune_s")
 
 
 def run(task: Task, args: Args, resume: bool = False) -> dict:
@@ -337,12 +337,19 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
                initial=first - 1, total=args.iterations)
     methods = sorted({m for m, _ in phase.lanes})
 
+    clock = time.perf_counter()
+
     def record(iteration: int, metrics: dict | None):
+        nonlocal clock
         # one jitted call with no progress of its own (on CPU a Square evaluation takes minutes): say so
         bar.set_postfix_str(f"evaluating {args.eval_episodes} rollouts x {len(phase.lanes)}", refresh=True)
         keys = jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(phase.keys)
         result = jax.device_get(phase.evaluate(state, keys))
         steps, failed, diverged = jax.device_get((state.env_steps, state.failed_episodes, state.diverged_chunks))
+        # the wall clock goes into the checkpoint too, so that a run killed and resumed still adds up
+        now = time.perf_counter()
+        timings["finetune_s"] = timings.get("finetune_s", 0.0) + now - clock
+        clock = now
         for i, (method, seed) in enumerate(phase.lanes):
             point = {"iteration": iteration, "env_steps": int(steps[i]), "failed_episodes": int(failed[i]),
                      "diverged_chunks": int(diverged[i]), "success_rate": float(result["success_rate"][i]),
@@ -350,7 +357,7 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
             if "path_length" in result:
                 point["path_length"] = float(result["path_length"][i])
             curves[i].append(point)
-            rows.append({"method": method, "seed": seed, **point,
+            rows.append({"method": method, "seed": seed, **point, "finetune_s": round(timings["finetune_s"], 1),
                          **{k: float(v[i]) for k, v in (metrics or {}).items()}})
         report.write_csv(log_path, rows, LOG_FIELDS)
         checkpointer.save(iteration, {"state": state, "normalisers": ctx.norms},
@@ -365,15 +372,12 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
                       donate_argnums=0)
     if fresh:  # the pre-trained policies' point (a run resumed from its iteration-0 checkpoint has it)
         record(0, None)
-    begin = time.perf_counter()
     for iteration in bar:
         state, metrics = iterate(state)
         # wait for it, so that the bar counts finished iterations rather than dispatched ones
         jax.block_until_ready(metrics)
         if iteration % args.eval_every == 0 or iteration == args.iterations:
             record(iteration, jax.device_get(metrics))
-    jax.block_until_ready(state)
-    timings["finetune_s"] = timings.get("finetune_s", 0.0) + time.perf_counter() - begin
     checkpointer.close()
     return curves, timings
 

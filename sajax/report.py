@@ -81,7 +81,7 @@ def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
              f"Seeds: {results['seeds']}. Evaluation: {results['eval_episodes']} rollouts per point. "
              f"Reference execution time (pre-trained No-Accel): {results['reference_time']:.2f} steps. "
              "Path efficiency: the demos' mean path length over the policy's (successful rollouts; > 1 is shorter).",
-             "",
+             "", *_wall_clock(results),
              "| method | pre-trained success | pre-trained time | final success | final time | env steps |"
              " final path efficiency |",
              "|---|---|---|---|---|---|---|"]
@@ -114,6 +114,15 @@ def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
                 cells.append(f"{steps / 1e3:.1f}K ({failed:.0f}) [{len(reached)}/{len(hits)}]")
             lines.append(f"| {method} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _wall_clock(results: dict) -> list[str]:
+    """'Wall clock on <device>: dppo/pretrain 12 s, ...' and a blank line, or nothing for a run without timings."""
+    timings = results.get("timings") or {}
+    if not timings:
+        return []
+    parts = ", ".join(f"{name.removesuffix('_s')} {seconds:.0f} s" for name, seconds in timings.items())
+    return [f"Wall clock on {results.get('device', 'the device')}: {parts}.", ""]
 
 
 def write_summary(path: str, results: dict, goals: Sequence[tuple[float, float]]) -> None:

@@ -42,6 +42,9 @@ def test_outputs_are_written(tiny_run):
     curve = results["runs"]["noaccel"][0]["curve"]
     assert [p["iteration"] for p in curve] == [0, 4, 8]
     assert curve[-1]["env_steps"] > curve[1]["env_steps"] > 0
+    timings = results["timings"]
+    assert timings["dppo/pretrain_s"] > 0 and timings["dppo/finetune_s"] > 0
+    assert f"dppo/finetune {timings['dppo/finetune_s']:.0f} s" in open(root / "out" / "summary.md").read()
 
 
 @pytest.mark.slow

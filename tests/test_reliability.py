@@ -1,5 +1,6 @@
 """Resumable runs, the physics divergence guard, determinism."""
 
+import csv
 import dataclasses
 import json
 import os
@@ -111,6 +112,10 @@ def runs(tmp_path_factory):
     return root, whole, again, resumed, resumed_from_0
 
 
+def without_wall_clock(log_path):
+    return [{k: v for k, v in row.items() if k != "finetune_s"} for row in csv.DictReader(open(log_path))]
+
+
 def curves(results):
     return {m: [r["curve"] for r in runs] for m, runs in results["runs"].items()}
 
@@ -126,7 +131,11 @@ def test_interrupted_and_resumed_run_matches_the_uninterrupted_one(runs):
     root, whole, _, resumed, resumed_from_0 = runs
     for out, results in (("split", resumed), ("split0", resumed_from_0)):
         assert curves(results) == curves(whole), out
-        assert open(root / out / "log.csv").read() == open(root / "whole" / "log.csv").read(), out
+        assert without_wall_clock(root / out / "log.csv") == without_wall_clock(root / "whole" / "log.csv"), out
+        # the wall clock adds up over the kill and resume: it never goes back
+        clock = [float(row["finetune_s"]) for row in csv.DictReader(open(root / out / "log.csv"))
+                 if row["method"] == "speedaug"]
+        assert clock == sorted(clock) and clock[0] > 0, (out, clock)
 
 
 @pytest.mark.slow
