@@ -1,6 +1,6 @@
 """Throughput of every task: env control steps/s, raw physics, the DPPO loop, pre-training; one JSON + a table.
 
-    python benchmarks/run.py --out runs/bench.json                 # GPU: 1k / 4k / 16k envs, every task
+    python benchmarks/run.py --out runs/bench.json                 # GPU: 1k / 4k / 16k envs, every task (+ bench.png)
     python benchmarks/run.py --tasks lift --envs 4096 --denoisers unet
     python benchmarks/run.py --envs 64 --denoisers mlp --out runs/bench_cpu.json   # CPU-sized
 
@@ -25,7 +25,7 @@ import numpy as np
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import rotations
-from sajax import data, dppo, pipeline, pretrain
+from sajax import data, dppo, pipeline, pretrain, report
 from sajax.io import write_json
 from sajax.policy import PolicySpec
 from sajax.rollout import Normalisers
@@ -120,14 +120,14 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
     return {"seeds": seeds, "compile_s": first - warm, "grad_steps_per_s_per_seed": cfg.steps_per_call / warm}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", default=list(BENCH), choices=list(BENCH))
     parser.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 16384])
     parser.add_argument("--denoisers", nargs="+", default=["mlp", "unet"], choices=["mlp", "unet"])
     parser.add_argument("--skip", nargs="*", default=[], choices=["env", "dppo", "pretrain"], help="parts not to run")
-    parser.add_argument("--out", default="runs/bench.json")
-    args = parser.parse_args()
+    parser.add_argument("--out", default="runs/bench.json", help="the JSON; the plot goes beside it (.png)")
+    args = parser.parse_args(argv)
     device = jax.devices()[0]
     results = {"device": getattr(device, "device_kind", str(device)), "platform": device.platform,
                "jax": jax.__version__, "tasks": {}}
@@ -148,10 +148,12 @@ def main() -> None:
             if "pretrain" not in args.skip:
                 row[f"pretrain_{denoiser}"] = [pretrain_rate(spec, dataset, s) for s in (1, 4)]
             write_json(args.out, results)
-        report(name, row, args.denoisers)
+        print_table(name, row, args.denoisers)
+    plot(os.path.splitext(args.out)[0] + ".png", results)
+    return results
 
 
-def report(name: str, row: dict, denoisers) -> None:
+def print_table(name: str, row: dict, denoisers) -> None:
     print(f"\n{name}: env control steps/s (compile s)" + ("  | raw physics, env / raw" if "raw_steps_per_s" in
                                                            (row.get("env") or [{}])[0] else ""), flush=True)
     for r in row.get("env", []):
@@ -166,6 +168,26 @@ def report(name: str, row: dict, denoisers) -> None:
         for r in row.get(f"pretrain_{denoiser}", []):
             print(f"  pre-training, {denoiser}, x{r['seeds']} seeds: {r['grad_steps_per_s_per_seed']:,.0f} grad steps/s"
                   f" per seed (compile {r['compile_s']:.1f} s)")
+
+
+def plot(path: str, results: dict) -> None:
+    """Control steps/s against env count, one panel per task: env, raw physics and each DPPO loop."""
+    plt = report.pyplot()
+    tasks = results["tasks"]
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.5 * len(tasks), 3.8), squeeze=False)
+    for ax, (name, row) in zip(axes[0], tasks.items()):
+        lines = {"env step": ("env", "steps_per_s"), "raw MJX physics": ("env", "raw_steps_per_s"),
+                 **{f"DPPO loop ({key.split('_')[1]})": (key, "env_steps_per_s") for key in row if key.startswith("dppo_")}}
+        for label, (part, field) in lines.items():
+            points = [(r["envs"], r[field]) for r in row.get(part, []) if field in r]
+            if points:
+                ax.plot(*zip(*points), marker="o", label=label)
+        ax.set(xscale="log", yscale="log", xlabel="parallel envs", title=name)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    axes[0][0].set_ylabel("control steps / s")
+    fig.suptitle(f"sajax throughput on {results['device']} (jax {results['jax']})")
+    report.save_figure(fig, path)
 
 
 if __name__ == "__main__":

@@ -46,11 +46,7 @@ def write_csv(path: str, rows: Sequence[dict], fields: Sequence[str]) -> None:
 
 def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> None:
     """Success rate and execution time vs env steps: one line per method, 95 % CI band across seeds."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for method, seeds in runs.items():
         steps = np.asarray([p["env_steps"] for p in seeds[0]], np.float64)
@@ -69,10 +65,25 @@ def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> Non
         ax.grid(alpha=0.3)
     axes[0].legend()
     fig.suptitle(f"{title} (mean and 95 % CI over seeds)")
+    save_figure(fig, path)
+
+
+def pyplot():
+    """matplotlib.pyplot on the file-only Agg backend (runs on headless GPU hosts and CI)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path: str) -> None:
+    """Writes ``fig`` as a PNG atomically (a crash leaves the previous plot) and frees it."""
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
+    pyplot().close(fig)
 
 
 def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:

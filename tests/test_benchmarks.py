@@ -1,0 +1,23 @@
+"""benchmarks/run.py at a CPU size: the JSON holds every part it measured and the plot is drawn."""
+
+import importlib.util
+import json
+import os
+
+import pytest
+from conftest import ROOT
+
+
+@pytest.mark.slow
+def test_maze_benchmark_writes_json_and_plot(tmp_path):
+    spec = importlib.util.spec_from_file_location("bench", os.path.join(ROOT, "benchmarks", "run.py"))
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = tmp_path / "bench.json"
+    bench.main(["--tasks", "maze", "--envs", "8", "16", "--denoisers", "mlp", "--out", str(out)])
+    maze = json.load(open(out))["tasks"]["maze"]
+    assert [r["envs"] for r in maze["env"]] == [8, 16] and all(r["steps_per_s"] > 0 for r in maze["env"])
+    assert [r["envs"] for r in maze["dppo_mlp"]] == [8, 16]
+    assert all(r["env_steps_per_s"] > 0 and r["updates_per_iteration"] >= 1 for r in maze["dppo_mlp"])
+    assert [r["seeds"] for r in maze["pretrain_mlp"]] == [1, 4]
+    assert os.path.getsize(tmp_path / "bench.png") > 0
