@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import os
 import time
+from typing import Callable, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -120,6 +122,24 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
     return {"seeds": seeds, "compile_s": first - warm, "grad_steps_per_s_per_seed": cfg.steps_per_call / warm}
 
 
+def parts(name: str, task: pipeline.Task, skip, denoisers, envs) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
+    """(row key, measure(size) -> row, sizes) for every part of one task's benchmark, in the order they run."""
+    env = task.make_env()
+    dataset = synthetic_dataset(env)
+    norms = Normalisers(dataset.obs_norm, dataset.action_norm)
+    todo = []
+    if "env" not in skip:
+        todo.append(("env", functools.partial(env_steps_per_second, env, steps=BENCH[name]["steps"],
+                                              action_fn=BENCH[name]["action"]), envs))
+    for denoiser in denoisers:
+        spec = dataclasses.replace(task.policy, denoiser=denoiser)
+        if "dppo" not in skip:
+            todo.append((f"dppo_{denoiser}", functools.partial(dppo_loop, task, spec, env, norms), envs))
+        if "pretrain" not in skip:
+            todo.append((f"pretrain_{denoiser}", functools.partial(pretrain_rate, spec, dataset), (1, 4)))
+    return todo
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", default=list(BENCH), choices=list(BENCH))
@@ -134,22 +154,14 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"device: {results['device']} ({results['platform']}), jax {results['jax']}", flush=True)
     for name in args.tasks:
         task = pipeline.load_task(os.path.join(ROOT, "experiments", f"{name}_dppo.py"))
-        env = task.make_env()
-        dataset = synthetic_dataset(env)
-        norms = Normalisers(dataset.obs_norm, dataset.action_norm)
         row = results["tasks"][name] = {}
-        if "env" not in args.skip:
-            row["env"] = [env_steps_per_second(env, n, BENCH[name]["steps"], BENCH[name]["action"]) for n in args.envs]
-            write_json(args.out, results)  # what is measured so far survives a later crash or timeout
-        for denoiser in args.denoisers:
-            spec = dataclasses.replace(task.policy, denoiser=denoiser)
-            if "dppo" not in args.skip:
-                row[f"dppo_{denoiser}"] = [dppo_loop(task, spec, env, norms, n) for n in args.envs]
-            if "pretrain" not in args.skip:
-                row[f"pretrain_{denoiser}"] = [pretrain_rate(spec, dataset, s) for s in (1, 4)]
-            write_json(args.out, results)
+        for key, measure, sizes in parts(name, task, args.skip, args.denoisers, args.envs):
+            row[key] = []
+            for size in sizes:
+                row[key].append(measure(size))
+                write_json(args.out, results)  # what is measured so far survives a later crash or time cap
         print_table(name, row, args.denoisers)
-    plot(os.path.splitext(args.out)[0] + ".png", results)
+        plot(os.path.splitext(args.out)[0] + ".png", results)
     return results
 
 
