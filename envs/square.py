@@ -24,6 +24,7 @@ from envs.panda import PandaConfig, PandaPhysics, PandaTask
 OBS_SPLITS = (14, 3, 4, 2)
 HANDLE = 0.054  # m, the handle's centre along the nut's x axis
 NUT_HALF_HEIGHT = 0.01
+DEMO_MAX_STEPS = 260  # the longest scripted demo (pace 1.2, every segment at its longest) is about 230 steps
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,5 +116,5 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0) -> 
 def make_demos(num_demos: int, seed: int = 0, *, cfg: SquareConfig | None = None, speed: float = 1.0,
                progress: bool = True) -> tuple[list[dict], dict]:
     env = Square(cfg)
-    return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=260, speed=speed,
-                               progress=progress)
+    return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=DEMO_MAX_STEPS,
+                               speed=speed, progress=progress)

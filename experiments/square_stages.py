@@ -3,6 +3,7 @@ and finish (robosuite's success: on the peg, released).
 
     python experiments/square_stages.py runs/square --episodes 64
     python experiments/square_stages.py runs/square --pretrain-steps 30000   # continue pre-training first
+    python experiments/square_stages.py --demonstrator 1 3 --episodes 64    # the scripted demos, played x1 and x3
 
 Reads the run's config.json and its pre-training checkpoint (``RUN/checkpoints/pretrain``). With
 ``--pretrain-steps`` above the checkpoint's, pre-training continues there to that total (the learning-rate
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import operator
 import os
 
@@ -21,6 +23,7 @@ import jax
 import numpy as np
 
 import sajax  # noqa: F401  (the CPU XLA flag, before JAX initialises)
+from envs import scripted, square
 from sajax import data, pipeline, pretrain
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
@@ -49,8 +52,19 @@ def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
     return lanes, policy, state.ema_params, Normalisers(dataset.obs_norm, dataset.action_norm), done
 
 
+def reached_stages(env: square.Square, nut: np.ndarray, alive: np.ndarray, success: np.ndarray) -> dict[str, float]:
+    """Fraction of episodes that reach each of STAGES, from the nut's positions (T, E, 3) while ``alive`` (T, E)
+    and whether each episode succeeded (E,)."""
+    height = nut[..., 2] - (env.cfg.table_height + square.NUT_HALF_HEIGHT)  # above its resting height
+    over_peg = np.abs(nut[..., :2] - np.asarray(env.peg_xy)).max(axis=-1) < env.cfg.on_peg_xy
+    lifted = alive & (height > LIFTED)
+    in_region = alive & over_peg & (nut[..., 2] < env.cfg.table_height + env.cfg.on_peg_height)
+    reached = [lifted.any(0), (lifted & over_peg).any(0), in_region.any(0) | success, success]
+    return {name: float(r.mean()) for name, r in zip(STAGES, reached)}
+
+
 def stages(env, policy, params, norms, episodes: int, key: jax.Array) -> dict[str, float]:
-    """Fraction of first episodes that reach each of STAGES."""
+    """STAGES reached by the first episode of each of ``episodes`` deterministic policy rollouts."""
     num_chunks = -(-env.time_limit // policy.exec_horizon)
 
     def chunk(state, key):
@@ -62,34 +76,49 @@ def stages(env, policy, params, norms, episodes: int, key: jax.Array) -> dict[st
                                            jax.random.split(jax.random.fold_in(key, 1), num_chunks))[1])
     nut, done, ended = (np.asarray(x) for x in run(key))
     alive = np.cumsum(ended, axis=0) - ended == 0  # (T, E): the first episode is still going at this chunk
-    rest = nut[1].copy()  # after the first chunk the nut has fallen onto the table
-    height = nut[..., 2] - rest[None, :, 2]
-    over_peg = np.abs(nut[..., :2] - np.asarray(env.peg_xy)).max(axis=-1) < env.cfg.on_peg_xy
-    lifted = alive & (height > LIFTED)
-    in_region = alive & over_peg & (nut[..., 2] < env.cfg.table_height + env.cfg.on_peg_height)
-    success = (alive & done).any(axis=0)
-    reached = [lifted.any(0), (lifted & over_peg).any(0), in_region.any(0) | success, success]
-    return {name: float(r.mean()) for name, r in zip(STAGES, reached)}
+    return reached_stages(env, nut, alive, (alive & done).any(axis=0))
+
+
+def demonstrator_stages(env: square.Square, speed: float, episodes: int, key: jax.Array) -> dict[str, float]:
+    """STAGES reached by the scripted demonstrator's episodes played at ``speed`` (1 = the demos' pace)."""
+    record = scripted.make_recorder(env, functools.partial(square.demo_plan, env), square.DEMO_MAX_STEPS, speed)
+    obs, _, success, length = (np.asarray(x) for x in record(jax.random.split(key, episodes)))
+    nut = obs[..., :3].swapaxes(0, 1)  # (T, E, 3): robomimic's object key starts with the nut's position
+    alive = np.arange(nut.shape[0])[:, None] < length[None]
+    return reached_stages(env, nut, alive, success)
+
+
+def print_row(name: str, reached: dict[str, float]) -> None:
+    print(f"| {name} | " + " | ".join(f"{reached[s]:.2f}" for s in STAGES) + " |", flush=True)
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run", help="a square_dppo.py run directory (config.json + checkpoints/pretrain)")
+    parser.add_argument("run", nargs="?", help="a square_dppo.py run directory (config.json + checkpoints/pretrain)")
+    parser.add_argument("--demonstrator", type=float, nargs="+", metavar="SPEED",
+                        help="instead of a run's policies: the scripted demonstrator played at these speeds")
     parser.add_argument("--episodes", type=int, default=64)
     parser.add_argument("--pretrain-steps", type=int, default=None, help="continue pre-training to this total first")
     args = parser.parse_args(argv)
+    if (args.run is None) == (args.demonstrator is None):
+        parser.error("give a run directory or --demonstrator SPEED ..., not both")
+    table = "| {} | " + " | ".join(STAGES) + " |\n|---|" + "---|" * len(STAGES)
+    if args.demonstrator:
+        env = square.Square()
+        print(f"scripted demonstrator, {args.episodes} episodes per speed\n" + table.format("speed"))
+        for speed in args.demonstrator:
+            print_row(f"x{speed:g}", demonstrator_stages(env, speed, args.episodes, jax.random.key(0)))
+        return
     task = pipeline.load_task(os.path.join(ROOT, "experiments", "square_dppo.py"))
     try:
         lanes, policy, params, norms, steps = pretrained_lanes(args.run, task, args.pretrain_steps)
     except InputError as err:  # not a run directory: one line, no traceback
         raise SystemExit(f"error: {err}") from None
     env = task.make_env()
-    print(f"{args.run}: {steps} pre-training steps, {args.episodes} rollouts per lane")
-    print("| lane | " + " | ".join(STAGES) + " |\n|---|" + "---|" * len(STAGES))
+    print(f"{args.run}: {steps} pre-training steps, {args.episodes} rollouts per lane\n" + table.format("lane"))
     for i, (method, seed) in enumerate(lanes):
         lane_params = jax.tree.map(operator.itemgetter(i), params)
-        reached = stages(env, policy, lane_params, norms, args.episodes, jax.random.key(100 + i))
-        print(f"| {method} {seed} | " + " | ".join(f"{reached[s]:.2f}" for s in STAGES) + " |", flush=True)
+        print_row(f"{method} {seed}", stages(env, policy, lane_params, norms, args.episodes, jax.random.key(100 + i)))
 
 
 if __name__ == "__main__":

@@ -63,3 +63,20 @@ def test_square_experiment_smoke(tmp_path, monkeypatch):
     assert len(demos) == 4 and 110 <= np.mean(lengths) <= 190, lengths  # robomimic's Square demos: ~151 steps
     for demo in demos:
         assert np.abs(np.diff(demo["actions"][:, :6], axis=0)).max() < 0.3  # smooth targets, no axis-angle flips
+
+
+@pytest.mark.slow
+def test_demonstrator_stages_are_nested(env):
+    """experiments/square_stages.py --demonstrator: each stage is reached by no more episodes than the one before,
+    and the demonstrator at its demo pace gets through them all in most episodes."""
+    import importlib.util
+
+    from conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location("square_stages", os.path.join(ROOT, "experiments", "square_stages.py"))
+    stages = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(stages)
+    # the key and batch of make_demos(4) in the smoke test above, so that the recorder's compilation is shared
+    reached = stages.demonstrator_stages(env, 1.0, 6, jax.random.split(jax.random.PRNGKey(0))[1])
+    values = [reached[name] for name in stages.STAGES]
+    assert values == sorted(values, reverse=True) and values[-1] >= 0.5, reached
