@@ -107,6 +107,7 @@ def main(argv: list[str] | None = None) -> None:
         env = square.Square()
         print(f"scripted demonstrator, {args.episodes} episodes per speed\n" + table.format("speed"))
         for speed in args.demonstrator:
+            # one key for every speed: the same resets, so the speeds are compared on the same episodes
             print_row(f"x{speed:g}", demonstrator_stages(env, speed, args.episodes, jax.random.key(0)))
         return
     task = pipeline.load_task(os.path.join(ROOT, "experiments", "square_dppo.py"))
