@@ -433,14 +433,19 @@ def resumed_args(args: Args) -> Args:
                                eval_every=args.eval_every, progress=args.progress)
 
 
-def load_task(path: str) -> Task:
-    """The ``TASK`` of an experiment file (e.g. experiments/lift_dppo.py), for tests, benchmarks and notebooks."""
+def load_script(path: str):
+    """A script of the repository (experiments/, benchmarks/: not an installed package) as a module."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location(os.path.splitext(os.path.basename(path))[0], path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module.TASK
+    return module
+
+
+def load_task(path: str) -> Task:
+    """The ``TASK`` of an experiment file (e.g. experiments/lift_dppo.py), for tests, benchmarks and notebooks."""
+    return load_script(path).TASK
 
 
 def main(task: Task, argv: Sequence[str] | None = None) -> dict:

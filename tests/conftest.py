@@ -8,6 +8,11 @@ from sajax import pipeline
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+def script(relative_path: str):
+    """A script of the repository as a module, e.g. script("experiments/report.py")."""
+    return pipeline.load_script(os.path.join(ROOT, relative_path))
+
+
 def experiment_task(name: str) -> pipeline.Task:
     """An experiment's Task, loaded from experiments/<name>_dppo.py (not an installed module)."""
     return pipeline.load_task(os.path.join(ROOT, "experiments", f"{name}_dppo.py"))

@@ -1,18 +1,15 @@
 """benchmarks/run.py at a CPU size: the JSON holds every part it measured and the plot is drawn."""
 
-import importlib.util
 import json
 import os
 
 import pytest
-from conftest import ROOT
+from conftest import script
 
 
 @pytest.mark.slow
 def test_maze_benchmark_writes_json_and_plot(tmp_path):
-    spec = importlib.util.spec_from_file_location("bench", os.path.join(ROOT, "benchmarks", "run.py"))
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = script("benchmarks/run.py")
     out = tmp_path / "bench.json"
     bench.main(["--tasks", "maze", "--envs", "8", "16", "--denoisers", "mlp", "--out", str(out)])
     maze = json.load(open(out))["tasks"]["maze"]

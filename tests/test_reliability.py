@@ -112,8 +112,12 @@ def runs(tmp_path_factory):
     return root, whole, again, resumed, resumed_from_0
 
 
-def without_wall_clock(log_path):
-    return [{k: v for k, v in row.items() if k != "finetune_s"} for row in csv.DictReader(open(log_path))]
+def log_rows(log_path):
+    return list(csv.DictReader(open(log_path)))
+
+
+def without_wall_clock(rows):
+    return [{k: v for k, v in row.items() if k != "finetune_s"} for row in rows]
 
 
 def curves(results):
@@ -131,10 +135,10 @@ def test_interrupted_and_resumed_run_matches_the_uninterrupted_one(runs):
     root, whole, _, resumed, resumed_from_0 = runs
     for out, results in (("split", resumed), ("split0", resumed_from_0)):
         assert curves(results) == curves(whole), out
-        assert without_wall_clock(root / out / "log.csv") == without_wall_clock(root / "whole" / "log.csv"), out
+        rows = log_rows(root / out / "log.csv")
+        assert without_wall_clock(rows) == without_wall_clock(log_rows(root / "whole" / "log.csv")), out
         # the wall clock adds up over the kill and resume: it never goes back
-        clock = [float(row["finetune_s"]) for row in csv.DictReader(open(root / out / "log.csv"))
-                 if row["method"] == "speedaug"]
+        clock = [float(row["finetune_s"]) for row in rows if row["method"] == "speedaug"]
         assert clock == sorted(clock) and clock[0] > 0, (out, clock)
 
 

@@ -1,21 +1,17 @@
 """experiments/report.py: the steps-to-goal table from several runs, N/A when a goal is never reached, and from
 the log of a run that stopped before writing results.json."""
 
-import importlib.util
 import json
 import os
 
-from conftest import ROOT
+from conftest import script
 
 from sajax import report
 from sajax.pipeline import LOG_FIELDS
 
 
 def report_module():
-    spec = importlib.util.spec_from_file_location("report_cli", os.path.join(ROOT, "experiments", "report.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return script("experiments/report.py")
 
 
 def point(steps, failed, success, time, path=5.0):

@@ -69,13 +69,9 @@ def test_square_experiment_smoke(tmp_path, monkeypatch):
 def test_demonstrator_stages_are_nested(env):
     """experiments/square_stages.py --demonstrator: each stage is reached by no more episodes than the one before,
     and at its demo pace the demonstrator gets through all of them (the demos themselves: the smoke test above)."""
-    import importlib.util
+    from conftest import script
 
-    from conftest import ROOT
-
-    spec = importlib.util.spec_from_file_location("square_stages", os.path.join(ROOT, "experiments", "square_stages.py"))
-    stages = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(stages)
+    stages = script("experiments/square_stages.py")
     # few episodes: on CPU the recorder's 260 steps cost seconds per episode (plus 15 s compiling)
     reached = stages.demonstrator_stages(env, 1.0, 4, jax.random.key(0))
     values = [reached[name] for name in stages.STAGES]
