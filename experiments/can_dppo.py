@@ -28,6 +28,7 @@ TASK = pipeline.Task(
     # 1024 envs x 6 chunks x 8 actions = 49K env steps per iteration (the paper: 23040 / batch 1440).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=6, minibatch_size=2048, actor_lr=1e-5),
     goals=((0.99, 2.0), (0.99, 3.0)),
+    iterations=130,  # 6.4M env steps: the paper's No-Accel needs 6.1M for (0.99, x2), its SpeedAug 2.6M
 )
 
 if __name__ == "__main__":

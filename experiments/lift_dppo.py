@@ -30,6 +30,7 @@ TASK = pipeline.Task(
     # minibatch 1024 pairs gives 400 gradient steps per iteration (the paper: 7680 env steps / batch 480).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=4, minibatch_size=1024, actor_lr=1e-5),
     goals=((0.99, 1.5), (0.99, 2.0), (0.99, 2.5)),
+    iterations=120,  # 3.9M env steps: the paper's No-Accel needs 3.6M for (0.99, x2), its SpeedAug 0.7M
 )
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ TASK = pipeline.Task(
     # 1024 envs x 8 chunks x 8 actions = 64K env steps per iteration (the paper: 61440 / batch 3840).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=8, minibatch_size=2048, actor_lr=1e-5),
     goals=((0.97, 1.5), (0.97, 2.0), (0.97, 2.5)),
+    iterations=300,  # 19.7M env steps: the paper's No-Accel needs 19M for (0.97, x2), its SpeedAug 9.3M
 )
 
 if __name__ == "__main__":

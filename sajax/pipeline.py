@@ -51,6 +51,7 @@ class Task:
     speedtuning_horizon: int = 32  # SpeedTuning's prediction horizon (paper: 6 for the maze, 32 otherwise)
     demo_path_length: Callable[[dict], float] | None = None  # the reference of path efficiency, per demo
     num_demos: int = 200  # demos generated when the demo file is missing (SPEC §5)
+    iterations: int = 60  # DPPO iterations when --iterations is unset
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,8 +69,8 @@ class Args:
     """seeds per method, vmapped in one process"""
     num_envs: int | None = None
     """parallel envs per seed during fine-tuning (task default if unset)"""
-    iterations: int = 60
-    """DPPO iterations"""
+    iterations: int | None = None
+    """DPPO iterations (task default if unset: enough env steps for the paper's No-Accel to reach the task's goal)"""
     eval_every: int = 10
     """iterations between evaluations"""
     eval_episodes: int = 400
@@ -102,7 +103,7 @@ class Args:
         checks = [(self.vmax >= 1.0, f"--vmax must be >= 1 (1 = no acceleration), got {self.vmax}"),
                   (self.v >= 1.0, f"--v must be >= 1, got {self.v}"),
                   (self.seeds >= 1, f"--seeds must be >= 1, got {self.seeds}"),
-                  (self.iterations >= 1 and self.eval_every >= 1, "--iterations and --eval-every must be >= 1"),
+                  ((self.iterations or 1) >= 1 and self.eval_every >= 1, "--iterations and --eval-every must be >= 1"),
                   (self.eval_episodes >= 1, "--eval-episodes must be >= 1"),
                   (len(set(self.method)) == len(self.method) and self.method, "--method: give each method once")]
         for ok, message in checks:
@@ -156,6 +157,7 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
         # the sizes come from smoke_sized(task): unset the flags that would override them
         task, args = smoke_sized(task), dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4,
                                                             demos=None, pretrain_steps=None, num_envs=None, denoiser=None)
+    args = dataclasses.replace(args, iterations=args.iterations or task.iterations)  # config.json saves the number
     checkpoints = os.path.join(args.out, "checkpoints")
     if os.path.isdir(checkpoints) and os.listdir(checkpoints) and not resume:
         raise InputError(f"{args.out} holds checkpoints of an earlier run: continue it with --resume {args.out} "
@@ -428,8 +430,10 @@ def saved_run(run_dir: str) -> tuple[dict, Args]:
 
 
 def resumed_args(args: Args) -> Args:
-    """The saved ``Args`` of the run in ``args.resume``, with the loop lengths and progress of ``args``."""
-    return dataclasses.replace(saved_run(args.resume)[1], out=args.resume, resume=None, iterations=args.iterations,
+    """The saved ``Args`` of the run in ``args.resume``, with the loop lengths and progress of ``args``
+    (without --iterations: the saved run's)."""
+    saved = saved_run(args.resume)[1]
+    return dataclasses.replace(saved, out=args.resume, resume=None, iterations=args.iterations or saved.iterations,
                                eval_every=args.eval_every, progress=args.progress)
 
 

@@ -23,8 +23,9 @@ def tiny_run(tmp_path_factory):
         wide = dataclasses.replace(maze.default_config(), demo_clearance=0.25)
         task = dataclasses.replace(maze_task(), make_env=lambda: maze.Maze(wide),
                                    make_demos=lambda num, seed: maze.make_demos(num, seed, wide))
-        task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=1500))
-        args = pipeline.Args(method=("noaccel",), seeds=1, iterations=8, eval_every=4, eval_episodes=100, demos=40,
+        # no --iterations: the task's default number runs (and config.json saves it)
+        task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=1500), iterations=8)
+        args = pipeline.Args(method=("noaccel",), seeds=1, eval_every=4, eval_episodes=100, demos=40,
                              out=str(root / "out"), progress=False)
         results = pipeline.run(task, args)
     finally:
@@ -41,6 +42,7 @@ def test_outputs_are_written(tiny_run):
     assert os.path.exists(root / "runs" / "demos" / "maze.hdf5")
     curve = results["runs"]["noaccel"][0]["curve"]
     assert [p["iteration"] for p in curve] == [0, 4, 8]
+    assert json.load(open(root / "out" / "config.json"))["args"]["iterations"] == 8
     assert curve[-1]["env_steps"] > curve[1]["env_steps"] > 0
     timings = results["timings"]
     assert timings["dppo/pretrain_s"] > 0 and timings["dppo/finetune_s"] > 0

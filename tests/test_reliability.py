@@ -17,6 +17,7 @@ from envs import core, maze
 from sajax import data, dppo, pipeline, pretrain
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
+from sajax.io import write_json
 from sajax.policy import PolicySpec
 from sajax.rollout import Normalisers
 
@@ -147,6 +148,12 @@ def test_a_used_output_directory_is_not_overwritten(runs):
     root = runs[0]
     with pytest.raises(InputError, match="--resume"):
         pipeline.run(load_task(), pipeline.Args(seeds=1, iterations=2, out=str(root / "whole"), progress=False))
+
+
+def test_resume_keeps_the_saved_number_of_iterations_unless_given(tmp_path):
+    write_json(str(tmp_path / "config.json"), {"args": dataclasses.asdict(pipeline.Args(iterations=7))})
+    assert pipeline.resumed_args(pipeline.Args(resume=str(tmp_path))).iterations == 7
+    assert pipeline.resumed_args(pipeline.Args(resume=str(tmp_path), iterations=9)).iterations == 9
 
 
 def test_cli_reports_bad_input_in_one_line(tmp_path):
