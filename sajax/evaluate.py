@@ -73,6 +73,7 @@ def steps_to_goal(curve: Sequence[dict], success: float, speedup: float, referen
     """
     for point in curve:
         time = point["execution_time"]
-        if point["success_rate"] >= success and time == time and reference_time / time >= speedup:
+        # rates come as float32 means: 198 / 200 is 0.98999995, which must count as 0.99
+        if point["success_rate"] >= success - 1e-6 and time == time and reference_time / time >= speedup:
             return {"env_steps": point["env_steps"], "failed_episodes": point["failed_episodes"]}
     return None

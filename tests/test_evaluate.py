@@ -8,7 +8,7 @@ import numpy as np
 import sajax  # noqa: F401  (applies the CPU XLA fix first)
 from envs.core import State, finish_step
 from sajax.data import Normaliser
-from sajax.evaluate import evaluate
+from sajax.evaluate import evaluate, steps_to_goal
 from sajax.policy import PolicySpec
 from sajax.rollout import Normalisers
 
@@ -52,3 +52,12 @@ def test_first_episodes_are_counted_once():
     np.testing.assert_allclose(result["execution_time"], execution_time, rtol=1e-6)
     np.testing.assert_allclose(result["path_length"], execution_time, rtol=1e-6)  # the metric at each first end
     assert np.isnan(result["lengths"]).sum() == round((1 - success_rate) * num_episodes)
+
+
+def test_a_float32_rate_at_the_goal_reaches_it():
+    rate = float(jnp.mean(jnp.arange(200) < 198))  # 198 of 200 rollouts, as evaluate() computes it
+    assert rate < 0.99
+    curve = [{"env_steps": 0, "failed_episodes": 0, "success_rate": rate, "execution_time": 50.0},
+             {"env_steps": 9, "failed_episodes": 2, "success_rate": rate, "execution_time": 25.0}]
+    assert steps_to_goal(curve, 0.99, 2.0, 50.0) == {"env_steps": 9, "failed_episodes": 2}
+    assert steps_to_goal(curve, 0.995, 2.0, 50.0) is None
