@@ -103,7 +103,8 @@ class Args:
         checks = [(self.vmax >= 1.0, f"--vmax must be >= 1 (1 = no acceleration), got {self.vmax}"),
                   (self.v >= 1.0, f"--v must be >= 1, got {self.v}"),
                   (self.seeds >= 1, f"--seeds must be >= 1, got {self.seeds}"),
-                  ((self.iterations or 1) >= 1 and self.eval_every >= 1, "--iterations and --eval-every must be >= 1"),
+                  ((self.iterations is None or self.iterations >= 1) and self.eval_every >= 1,
+                   "--iterations and --eval-every must be >= 1"),
                   (self.eval_episodes >= 1, "--eval-episodes must be >= 1"),
                   (len(set(self.method)) == len(self.method) and self.method, "--method: give each method once")]
         for ok, message in checks:
@@ -157,7 +158,8 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
         # the sizes come from smoke_sized(task): unset the flags that would override them
         task, args = smoke_sized(task), dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4,
                                                             demos=None, pretrain_steps=None, num_envs=None, denoiser=None)
-    args = dataclasses.replace(args, iterations=args.iterations or task.iterations)  # config.json saves the number
+    if args.iterations is None:
+        args = dataclasses.replace(args, iterations=task.iterations)  # config.json saves the number
     checkpoints = os.path.join(args.out, "checkpoints")
     if os.path.isdir(checkpoints) and os.listdir(checkpoints) and not resume:
         raise InputError(f"{args.out} holds checkpoints of an earlier run: continue it with --resume {args.out} "
@@ -433,8 +435,9 @@ def resumed_args(args: Args) -> Args:
     """The saved ``Args`` of the run in ``args.resume``, with the loop lengths and progress of ``args``
     (without --iterations: the saved run's)."""
     saved = saved_run(args.resume)[1]
-    return dataclasses.replace(saved, out=args.resume, resume=None, iterations=args.iterations or saved.iterations,
-                               eval_every=args.eval_every, progress=args.progress)
+    iterations = saved.iterations if args.iterations is None else args.iterations
+    return dataclasses.replace(saved, out=args.resume, resume=None, iterations=iterations, eval_every=args.eval_every,
+                               progress=args.progress)
 
 
 def load_script(path: str):

@@ -62,6 +62,8 @@ def test_fine_tuning_makes_the_policy_faster(tiny_run):
 def test_bad_arguments_fail_early():
     with pytest.raises(ValueError, match="--vmax must be >= 1"):
         pipeline.Args(vmax=0.5).validate()
+    with pytest.raises(ValueError, match="--iterations and --eval-every must be >= 1"):
+        pipeline.Args(iterations=0).validate()
     with pytest.raises(ValueError, match="give each method once"):
         pipeline.Args(method=("speedaug", "speedaug")).validate()
 
