@@ -198,7 +198,7 @@ def plot(path: str, results: dict) -> None:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
     axes[0][0].set_ylabel("control steps / s")
-    fig.suptitle(f"sajax throughput on {results['device']} (jax {results['jax']})")
+    fig.suptitle(f"sajax throughput\n{results['device']}, jax {results['jax']}", fontsize=10)  # 2 lines: one panel is narrow
     report.save_figure(fig, path)
 
 
