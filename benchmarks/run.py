@@ -6,10 +6,11 @@
 
 Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
 the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
-iteration does at most 100 updates at any env count (both reported). Compile time is measured apart from
-run time (first call vs warm calls). Robot tasks also report the raw MJX physics of the same scene
-(``Panda.raw_physics_step``: ``mjx.step`` x substeps, the arm held up by its bias forces): the ceiling
-their env step can approach.
+iteration does at most 100 updates at any env count (both reported). The DPPO row also times the rollout
+alone (physics and the denoising passes), so that the rest of the iteration (GAE, log-probs and the updates)
+is its difference. Compile time is measured apart from run time (first call vs warm calls). Robot tasks
+also report the raw MJX physics of the same scene (``Panda.raw_physics_step``: ``mjx.step`` x substeps, the
+arm held up by its bias forces): the ceiling their env step can approach.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from envs import rotations
 from sajax import data, dppo, pipeline, pretrain, report
 from sajax.io import write_json
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers
+from sajax.rollout import Normalisers, collect
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -98,8 +99,16 @@ def dppo_loop(task: pipeline.Task, spec, env, norms, num_envs: int, repeats: int
     init, iterate = dppo.make_finetune(cfg, spec, env, norms)
     state = jax.jit(init)(jax.random.key(0), spec.init(jax.random.key(1)))
     first, warm, _ = timed(jax.jit(iterate), state, repeats=repeats)
+
+    def rollout(state):  # the iteration's first part alone (physics + denoising), to split its time
+        env_state, traj = collect(spec, env, norms, state.frozen, state.params["actor"], state.env_state, state.key,
+                                  cfg.steps_per_iter)
+        return state.replace(env_state=env_state, key=jax.random.fold_in(state.key, 1)), traj
+
+    _, rollout_s, _ = timed(jax.jit(rollout), state, repeats=repeats)
     env_steps = num_envs * cfg.steps_per_iter * spec.exec_horizon
     return {"envs": num_envs, "compile_s": first - warm, "iteration_s": warm, "env_steps_per_s": env_steps / warm,
+            "rollout_s": rollout_s, "update_s": warm - rollout_s,
             "updates_per_iteration": cfg.epochs * cfg.minibatches(spec.finetuned_steps),
             "minibatch_size": cfg.minibatch_size}
 
@@ -173,10 +182,11 @@ def print_table(name: str, row: dict, denoisers) -> None:
         print(f"  {r['envs']:>6} envs  {r['steps_per_s']:>12,.0f}  ({r['compile_s']:.1f}){raw}")
     for denoiser in denoisers:
         if f"dppo_{denoiser}" in row:
-            print(f"  DPPO loop, {denoiser} denoiser: env steps/s (iteration s, compile s, updates / iteration)")
+            print(f"  DPPO loop, {denoiser} denoiser: env steps/s (iteration s = rollout s + update s, compile s, "
+                  "updates / iteration)")
             for r in row[f"dppo_{denoiser}"]:
-                print(f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f}, "
-                      f"{r['compile_s']:.1f}, {r['updates_per_iteration']})")
+                print(f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f} = "
+                      f"{r['rollout_s']:.3f} + {r['update_s']:.3f}, {r['compile_s']:.1f}, {r['updates_per_iteration']})")
         for r in row.get(f"pretrain_{denoiser}", []):
             print(f"  pre-training, {denoiser}, x{r['seeds']} seeds: {r['grad_steps_per_s_per_seed']:,.0f} grad steps/s"
                   f" per seed (compile {r['compile_s']:.1f} s)")
