@@ -28,10 +28,12 @@ RUN_OUT ?= runs/maze-$(shell date +%Y%m%d-%H%M%S)
 run: install
 	$(PY) experiments/maze_dppo.py --method speedaug noaccel --seeds 2 --iterations 50 --eval-every 10 --out $(RUN_OUT)
 
-# CPU: the XLA fusion-flag benchmark and a CPU-sized throughput table; GPU hosts: make bench-gpu.
+# CPU: the XLA fusion-flag benchmark and CPU-sized throughput tables (the maze whole, the robot scenes' env
+# step and raw physics: their DPPO loop at a CPU size says nothing); GPU hosts: make bench-gpu.
 bench: install
 	$(PY) benchmarks/cpu_fusion_flag.py
-	$(PY) benchmarks/run.py --envs 64 --denoisers mlp --out runs/bench_cpu.json
+	$(PY) benchmarks/run.py --tasks maze --envs 64 --denoisers mlp --out runs/bench_cpu.json
+	$(PY) benchmarks/run.py --tasks lift can square --envs 16 --skip dppo pretrain --out runs/bench_cpu_robots.json
 
 bench-gpu:
 	python3 benchmarks/run.py --out runs/bench_gpu.json
