@@ -149,6 +149,23 @@ def parts(name: str, task: pipeline.Task, skip, denoisers, envs) -> list[tuple[s
     return todo
 
 
+HEADERS = {"env": "env control steps/s (compile s), robot scenes also | raw physics control steps/s, env / raw",
+           "dppo": "DPPO loop, {denoiser} denoiser: env steps/s (iteration s = rollout s + update s, compile s, "
+                   "updates / iteration)",
+           "pretrain": "pre-training, {denoiser} denoiser: grad steps/s per seed (compile s)"}
+
+
+def format_row(key: str, r: dict) -> str:
+    """One measured row of part ``key`` (env, dppo_<denoiser>, pretrain_<denoiser>) as a line of the table."""
+    if key == "env":
+        raw = f"  | {r['raw_steps_per_s']:>12,.0f}  {r['env_over_raw']:.0%}" if "raw_steps_per_s" in r else ""
+        return f"  {r['envs']:>6} envs  {r['steps_per_s']:>12,.0f}  ({r['compile_s']:.1f}){raw}"
+    if key.startswith("dppo_"):
+        return (f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f} = {r['rollout_s']:.3f}"
+                f" + {r['update_s']:.3f}, {r['compile_s']:.1f}, {r['updates_per_iteration']})")
+    return f"  x{r['seeds']} seeds  {r['grad_steps_per_s_per_seed']:>12,.0f}  ({r['compile_s']:.1f})"
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", default=list(BENCH), choices=list(BENCH))
@@ -166,30 +183,14 @@ def main(argv: list[str] | None = None) -> dict:
         row = results["tasks"][name] = {}
         for key, measure, sizes in parts(name, task, args.skip, args.denoisers, args.envs):
             row[key] = []
+            print(f"\n{name}, {HEADERS[key.split('_')[0]].format(denoiser=key.partition('_')[2])}", flush=True)
             for size in sizes:
                 row[key].append(measure(size))
-                write_json(args.out, results)  # what is measured so far survives a later crash or time cap
-        print_table(name, row, args.denoisers)
+                # what is measured so far survives a later crash or time cap, in the JSON and on screen
+                write_json(args.out, results)
+                print(format_row(key, row[key][-1]), flush=True)
         plot(os.path.splitext(args.out)[0] + ".png", results)
     return results
-
-
-def print_table(name: str, row: dict, denoisers) -> None:
-    print(f"\n{name}: env control steps/s (compile s)" + ("  | raw physics, env / raw" if "raw_steps_per_s" in
-                                                           (row.get("env") or [{}])[0] else ""), flush=True)
-    for r in row.get("env", []):
-        raw = (f"  | {r['raw_steps_per_s']:>12,.0f}  {r['env_over_raw']:.0%}" if "raw_steps_per_s" in r else "")
-        print(f"  {r['envs']:>6} envs  {r['steps_per_s']:>12,.0f}  ({r['compile_s']:.1f}){raw}")
-    for denoiser in denoisers:
-        if f"dppo_{denoiser}" in row:
-            print(f"  DPPO loop, {denoiser} denoiser: env steps/s (iteration s = rollout s + update s, compile s, "
-                  "updates / iteration)")
-            for r in row[f"dppo_{denoiser}"]:
-                print(f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f} = "
-                      f"{r['rollout_s']:.3f} + {r['update_s']:.3f}, {r['compile_s']:.1f}, {r['updates_per_iteration']})")
-        for r in row.get(f"pretrain_{denoiser}", []):
-            print(f"  pre-training, {denoiser}, x{r['seeds']} seeds: {r['grad_steps_per_s_per_seed']:,.0f} grad steps/s"
-                  f" per seed (compile {r['compile_s']:.1f} s)")
 
 
 def plot(path: str, results: dict) -> None:

@@ -1,4 +1,4 @@
-"""benchmarks/run.py at a CPU size: the JSON holds every part it measured and the plot is drawn."""
+"""benchmarks/run.py at a CPU size: the JSON holds every part it measured, each row is printed, the plot is drawn."""
 
 import json
 import os
@@ -8,7 +8,7 @@ from conftest import script
 
 
 @pytest.mark.slow
-def test_maze_benchmark_writes_json_and_plot(tmp_path):
+def test_maze_benchmark_writes_json_and_plot(tmp_path, capsys):
     bench = script("benchmarks/run.py")
     out = tmp_path / "bench.json"
     bench.main(["--tasks", "maze", "--envs", "8", "16", "--denoisers", "mlp", "--out", str(out)])
@@ -19,3 +19,7 @@ def test_maze_benchmark_writes_json_and_plot(tmp_path):
     assert all(r["rollout_s"] > 0 and "update_s" in r for r in maze["dppo_mlp"])  # the iteration's split
     assert [r["seeds"] for r in maze["pretrain_mlp"]] == [1, 4]
     assert os.path.getsize(tmp_path / "bench.png") > 0
+    # every row is printed as it is measured (a time-capped GPU run keeps its table): 2 + 2 sizes, 2 seed counts
+    printed = capsys.readouterr().out.splitlines()
+    assert sum(line.lstrip().startswith(("8 envs", "16 envs")) for line in printed) == 4
+    assert sum(line.lstrip().startswith(("x1 seeds", "x4 seeds")) for line in printed) == 2
