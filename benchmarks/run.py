@@ -3,6 +3,7 @@
     python benchmarks/run.py --out runs/bench.json                 # GPU: 1k / 4k / 16k envs, every task (+ bench.png)
     python benchmarks/run.py --tasks lift --envs 4096 --denoisers unet
     python benchmarks/run.py --envs 64 --denoisers mlp --out runs/bench_cpu.json   # CPU-sized
+    python benchmarks/run.py --tasks square --skip dppo pretrain --max-contact-points 32   # capped contacts
 
 Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
 the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
@@ -131,9 +132,13 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
     return {"seeds": seeds, "compile_s": first - warm, "grad_steps_per_s_per_seed": cfg.steps_per_call / warm}
 
 
-def parts(name: str, task: pipeline.Task, skip, denoisers, envs) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
+def parts(name: str, task: pipeline.Task, skip, denoisers, envs,
+          max_contact_points: int | None = None) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
     """(row key, measure(size) -> row, sizes) for every part of one task's benchmark, in the order they run."""
     env = task.make_env()
+    if max_contact_points is not None and hasattr(env, "robot"):  # a robot scene with capped contacts
+        panda_cfg = dataclasses.replace(env.cfg.panda, max_contact_points=max_contact_points)
+        env = type(env)(dataclasses.replace(env.cfg, panda=panda_cfg))
     dataset = synthetic_dataset(env)
     norms = Normalisers(dataset.obs_norm, dataset.action_norm)
     todo = []
@@ -172,16 +177,18 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 16384])
     parser.add_argument("--denoisers", nargs="+", default=["mlp", "unet"], choices=["mlp", "unet"])
     parser.add_argument("--skip", nargs="*", default=[], choices=["env", "dppo", "pretrain"], help="parts not to run")
+    parser.add_argument("--max-contact-points", type=int, default=None,
+                        help="robot scenes: cap MJX's contacts per condim group (envs.panda.PandaConfig)")
     parser.add_argument("--out", default="runs/bench.json", help="the JSON; the plot goes beside it (.png)")
     args = parser.parse_args(argv)
     device = jax.devices()[0]
     results = {"device": getattr(device, "device_kind", str(device)), "platform": device.platform,
-               "jax": jax.__version__, "tasks": {}}
+               "jax": jax.__version__, "max_contact_points": args.max_contact_points, "tasks": {}}
     print(f"device: {results['device']} ({results['platform']}), jax {results['jax']}", flush=True)
     for name in args.tasks:
         task = pipeline.load_task(os.path.join(ROOT, "experiments", f"{name}_dppo.py"))
         row = results["tasks"][name] = {}
-        for key, measure, sizes in parts(name, task, args.skip, args.denoisers, args.envs):
+        for key, measure, sizes in parts(name, task, args.skip, args.denoisers, args.envs, args.max_contact_points):
             row[key] = []
             print(f"\n{name}, {HEADERS[key.split('_')[0]].format(denoiser=key.partition('_')[2])}", flush=True)
             for size in sizes:

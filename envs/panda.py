@@ -48,10 +48,15 @@ class PandaConfig:
     nullspace_kp: float = 10.0  # pull toward the episode's initial joints, critically damped
     substeps: int = 25  # physics steps per control step: 0.05 s at the 0.002 s timestep
     gripper_speed: float = 0.01  # change of the normalised gripper command per substep
+    # MJX allocates every contact a scene can produce and solves them all, touching or not; a cap keeps the
+    # most penetrating ones per condim (MJX's max_contact_points): exact while no more than that many touch
+    max_contact_points: int | None = None
 
 
-def load_scene(task_xml: str, base_pos: tuple[float, float, float]) -> mujoco.MjModel:
-    """The Panda of assets/panda.xml with a task's scene (a MJCF path) merged in and link0 moved to ``base_pos``."""
+def load_scene(task_xml: str, base_pos: tuple[float, float, float],
+               max_contact_points: int | None = None) -> mujoco.MjModel:
+    """The Panda of assets/panda.xml with a task's scene (a MJCF path) merged in and link0 moved to ``base_pos``;
+    ``max_contact_points`` (if given) caps MJX's contacts per condim group."""
     robot = ET.parse(os.path.join(ASSETS, "panda.xml")).getroot()
     task = ET.parse(task_xml).getroot()
     for section in task:
@@ -61,6 +66,12 @@ def load_scene(task_xml: str, base_pos: tuple[float, float, float]) -> mujoco.Mj
         else:
             target.extend(list(section))
     robot.find(".//body[@name='link0']").set("pos", " ".join(f"{x:g}" for x in base_pos))
+    if max_contact_points is not None:
+        if max_contact_points < 1:
+            raise ValueError(f"max_contact_points must be at least 1, got {max_contact_points}")
+        custom = robot.find("custom")
+        custom = ET.SubElement(robot, "custom") if custom is None else custom
+        ET.SubElement(custom, "numeric", name="max_contact_points", data=str(max_contact_points))
     return mujoco.MjModel.from_xml_string(ET.tostring(robot, encoding="unicode"))
 
 
@@ -233,7 +244,7 @@ class PandaTask:
     def __init__(self, cfg):
         self.cfg = cfg
         self.time_limit = cfg.time_limit
-        model = load_scene(os.path.join(ASSETS, self.scene), cfg.panda.base_pos)
+        model = load_scene(os.path.join(ASSETS, self.scene), cfg.panda.base_pos, cfg.panda.max_contact_points)
         self.robot = Panda(model, cfg.panda)
         self.object_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, self.object_name)
         joint = model.body_jntadr[self.object_body]

@@ -23,3 +23,17 @@ def test_maze_benchmark_writes_json_and_plot(tmp_path, capsys):
     printed = capsys.readouterr().out.splitlines()
     assert sum(line.lstrip().startswith(("8 envs", "16 envs")) for line in printed) == 4
     assert sum(line.lstrip().startswith(("x1 seeds", "x4 seeds")) for line in printed) == 2
+
+
+def test_contact_cap_reaches_the_benchmarked_scene():
+    """--max-contact-points rebuilds a robot task's env with the cap (and leaves the maze, which has no contacts)."""
+    from conftest import experiment_task
+    from mujoco.mjx._src.collision_driver import make_condim
+
+    bench = script("benchmarks/run.py")
+    (key, measure, _), = bench.parts("square", experiment_task("square"), ["dppo", "pretrain"], ["mlp"], [16],
+                                     max_contact_points=32)
+    assert key == "env" and len(make_condim(measure.args[0].robot.mj_model)) == 64
+    (_, measure, _), = bench.parts("maze", experiment_task("maze"), ["dppo", "pretrain"], ["mlp"], [16],
+                                   max_contact_points=32)
+    assert not hasattr(measure.args[0], "robot")

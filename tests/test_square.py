@@ -1,5 +1,6 @@
 """The Square (nut assembly) port and its scripted demonstrator (CPU-sized)."""
 
+import dataclasses
 import os
 
 import jax
@@ -76,3 +77,27 @@ def test_demonstrator_stages_are_nested(env):
     reached = stages.demonstrator_stages(env, 1.0, 4, jax.random.key(0))
     values = [reached[name] for name in stages.STAGES]
     assert values == sorted(values, reverse=True) and values[-1] > 0, reached
+
+
+def test_contact_cap_is_exact_while_few_contacts_touch(env):
+    """PandaConfig.max_contact_points: MJX's 104 Square contacts become 2 x 32, and with the nut settling on the
+    table (20 touching contacts) the capped physics follows the uncapped one."""
+    from mujoco.mjx._src.collision_driver import make_condim
+
+    cfg = square.default_config()
+    capped = square.Square(dataclasses.replace(cfg, panda=dataclasses.replace(cfg.panda, max_contact_points=32)))
+    assert len(make_condim(env.robot.mj_model)) == 104 and len(make_condim(capped.robot.mj_model)) == 64
+    with pytest.raises(ValueError, match="max_contact_points"):
+        panda.load_scene(os.path.join(panda.ASSETS, "square.xml"), cfg.panda.base_pos, max_contact_points=0)
+
+    def settle(e):  # 5 control steps holding the eef where it is: the nut falls 2 cm and lands
+        def run(key):  # the same key gives both envs the same start (the data's contact arrays differ in size)
+            state = e.reset(key)
+            hold = jnp.concatenate([e.robot.eef_pos(state.physics),
+                                    rotations.quat_to_axis_angle(jnp.asarray(e.robot.home_quat)), -jnp.ones(1)])
+            return jax.lax.fori_loop(0, 5, lambda _, s: e.step(s, hold), state).obs
+        return jax.jit(run)(jax.random.PRNGKey(3))
+
+    settled = np.asarray(settle(env))
+    np.testing.assert_allclose(settled[2], 0.82 + 0.01, atol=2e-3)  # landed: its boxes' contacts carry it
+    np.testing.assert_allclose(np.asarray(settle(capped)), settled, atol=1e-5)
