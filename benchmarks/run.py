@@ -137,8 +137,7 @@ def parts(name: str, task: pipeline.Task, skip, denoisers, envs,
     """(row key, measure(size) -> row, sizes) for every part of one task's benchmark, in the order they run."""
     env = task.make_env()
     if max_contact_points is not None and hasattr(env, "robot"):  # a robot scene with capped contacts
-        panda_cfg = dataclasses.replace(env.cfg.panda, max_contact_points=max_contact_points)
-        env = type(env)(dataclasses.replace(env.cfg, panda=panda_cfg))
+        env = env.with_max_contact_points(max_contact_points)
     dataset = synthetic_dataset(env)
     norms = Normalisers(dataset.obs_norm, dataset.action_norm)
     todo = []

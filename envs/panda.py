@@ -251,6 +251,10 @@ class PandaTask:
         self.object_qpos = int(model.jnt_qposadr[joint])
         self.qpos0 = jnp.asarray(model.qpos0, jnp.float32)
 
+    def with_max_contact_points(self, cap: int | None) -> "PandaTask":
+        """The same task with MJX's contacts capped at ``cap`` per condim group (PandaConfig.max_contact_points)."""
+        return type(self)(dataclasses.replace(self.cfg, panda=dataclasses.replace(self.cfg.panda, max_contact_points=cap)))
+
     @functools.cached_property
     def observation_size(self) -> int:
         return int(jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[0])
