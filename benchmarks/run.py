@@ -4,6 +4,7 @@
     python benchmarks/run.py --tasks lift --envs 4096 --denoisers unet
     python benchmarks/run.py --envs 64 --denoisers mlp --out runs/bench_cpu.json   # CPU-sized
     python benchmarks/run.py --tasks square --skip dppo pretrain --max-contact-points 32   # capped contacts
+    python benchmarks/run.py --tasks square --skip raw dppo pretrain --timestep 0.005     # coarser physics preset
 
 Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
 the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
@@ -68,8 +69,8 @@ def timed(fn, *args, repeats: int):
     return first, (time.perf_counter() - start) / repeats, out
 
 
-def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int = 3) -> dict:
-    """Control steps/s of the env, and of the raw physics under it where it has a robot."""
+def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int = 3, raw: bool = True) -> dict:
+    """Control steps/s of the env, and (``raw``) of the raw physics under it where it has a robot."""
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), num_envs))
 
     def scan(step):
@@ -87,7 +88,7 @@ def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int
 
     compile_s, rate = scan(lambda s, k: env.step(s, action_fn(env, s, k)))
     row = {"envs": num_envs, "compile_s": compile_s, "steps_per_s": rate}
-    if hasattr(env, "robot"):
+    if raw and hasattr(env, "robot"):
         raw_compile, raw_rate = scan(lambda s, k: s.replace(physics=env.robot.raw_physics_step(s.physics)))
         row.update(raw_compile_s=raw_compile, raw_steps_per_s=raw_rate, env_over_raw=rate / raw_rate)
     return row
@@ -132,18 +133,20 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
     return {"seeds": seeds, "compile_s": first - warm, "grad_steps_per_s_per_seed": cfg.steps_per_call / warm}
 
 
-def parts(name: str, task: pipeline.Task, skip, denoisers, envs,
-          max_contact_points: int | None = None) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
+def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_points: int | None = None,
+          timestep: float | None = None) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
     """(row key, measure(size) -> row, sizes) for every part of one task's benchmark, in the order they run."""
     env = task.make_env()
     if max_contact_points is not None and hasattr(env, "robot"):  # a robot scene with capped contacts
         env = env.with_max_contact_points(max_contact_points)
+    if timestep is not None and hasattr(env, "robot"):
+        env = env.with_timestep(timestep)
     dataset = synthetic_dataset(env)
     norms = Normalisers(dataset.obs_norm, dataset.action_norm)
     todo = []
     if "env" not in skip:
         todo.append(("env", functools.partial(env_steps_per_second, env, steps=BENCH[name]["steps"],
-                                              action_fn=BENCH[name]["action"]), envs))
+                                              action_fn=BENCH[name]["action"], raw="raw" not in skip), envs))
     for denoiser in denoisers:
         spec = dataclasses.replace(task.policy, denoiser=denoiser)
         if "dppo" not in skip:
@@ -175,19 +178,23 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--tasks", nargs="+", default=list(BENCH), choices=list(BENCH))
     parser.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 16384])
     parser.add_argument("--denoisers", nargs="+", default=["mlp", "unet"], choices=["mlp", "unet"])
-    parser.add_argument("--skip", nargs="*", default=[], choices=["env", "dppo", "pretrain"], help="parts not to run")
+    parser.add_argument("--skip", nargs="*", default=[], choices=["env", "raw", "dppo", "pretrain"],
+                        help="parts not to run (raw: the raw physics beside the env step)")
     parser.add_argument("--max-contact-points", type=int, default=None,
                         help="robot scenes: cap MJX's contacts per condim group (envs.panda.PandaConfig)")
+    parser.add_argument("--timestep", type=float, default=None,
+                        help="robot scenes: physics timestep in s, control still at 20 Hz (PandaConfig.at_timestep)")
     parser.add_argument("--out", default="runs/bench.json", help="the JSON; the plot goes beside it (.png)")
     args = parser.parse_args(argv)
     device = jax.devices()[0]
     results = {"device": getattr(device, "device_kind", str(device)), "platform": device.platform,
-               "jax": jax.__version__, "max_contact_points": args.max_contact_points, "tasks": {}}
+               "jax": jax.__version__, "max_contact_points": args.max_contact_points, "timestep": args.timestep, "tasks": {}}
     print(f"device: {results['device']} ({results['platform']}), jax {results['jax']}", flush=True)
     for name in args.tasks:
         task = pipeline.load_task(os.path.join(ROOT, "experiments", f"{name}_dppo.py"))
         row = results["tasks"][name] = {}
-        for key, measure, sizes in parts(name, task, args.skip, args.denoisers, args.envs, args.max_contact_points):
+        for key, measure, sizes in parts(name, task, args.skip, args.denoisers, args.envs, args.max_contact_points,
+                                            args.timestep):
             row[key] = []
             print(f"\n{name}, {HEADERS[key.split('_')[0]].format(denoiser=key.partition('_')[2])}", flush=True)
             for size in sizes:

@@ -46,17 +46,30 @@ class PandaConfig:
     kp: float = 150.0  # OSC stiffness, position and orientation
     damping_ratio: float = 1.0  # kd = 2 sqrt(kp) damping_ratio
     nullspace_kp: float = 10.0  # pull toward the episode's initial joints, critically damped
+    timestep: float = 0.002  # s, robosuite's; ``at_timestep`` makes a coarser (faster) preset
     substeps: int = 25  # physics steps per control step: 0.05 s at the 0.002 s timestep
     gripper_speed: float = 0.01  # change of the normalised gripper command per substep
     # MJX allocates every contact a scene can produce and solves them all, touching or not; a cap keeps the
     # most penetrating ones per condim (MJX's max_contact_points): exact while no more than that many touch
     max_contact_points: int | None = None
 
+    def at_timestep(self, timestep: float) -> "PandaConfig":
+        """The same robot with physics steps of ``timestep`` s: control stays at 20 Hz and the gripper closes
+        as fast per second, so only the integration gets coarser (SPEC allows such a preset if the scripted
+        demos still succeed)."""
+        control_dt = self.timestep * self.substeps
+        substeps = round(control_dt / timestep) if timestep > 0 else 0
+        if substeps < 1 or abs(substeps * timestep - control_dt) > 1e-9:
+            raise ValueError(f"the timestep must divide the {control_dt} s control step, got {timestep}")
+        return dataclasses.replace(self, timestep=timestep, substeps=substeps,
+                                   gripper_speed=self.gripper_speed * self.substeps / substeps)
+
 
 def load_scene(task_xml: str, base_pos: tuple[float, float, float],
-               max_contact_points: int | None = None) -> mujoco.MjModel:
+               max_contact_points: int | None = None, timestep: float | None = None) -> mujoco.MjModel:
     """The Panda of assets/panda.xml with a task's scene (a MJCF path) merged in and link0 moved to ``base_pos``;
-    ``max_contact_points`` (if given) caps MJX's contacts per condim group."""
+    ``max_contact_points`` (if given) caps MJX's contacts per condim group; ``timestep`` (if given) replaces
+    the physics timestep of panda.xml."""
     robot = ET.parse(os.path.join(ASSETS, "panda.xml")).getroot()
     task = ET.parse(task_xml).getroot()
     for section in task:
@@ -72,6 +85,8 @@ def load_scene(task_xml: str, base_pos: tuple[float, float, float],
         custom = robot.find("custom")
         custom = ET.SubElement(robot, "custom") if custom is None else custom
         ET.SubElement(custom, "numeric", name="max_contact_points", data=str(max_contact_points))
+    if timestep is not None:
+        robot.find("option").set("timestep", f"{timestep:g}")
     return mujoco.MjModel.from_xml_string(ET.tostring(robot, encoding="unicode"))
 
 
@@ -244,16 +259,25 @@ class PandaTask:
     def __init__(self, cfg):
         self.cfg = cfg
         self.time_limit = cfg.time_limit
-        model = load_scene(os.path.join(ASSETS, self.scene), cfg.panda.base_pos, cfg.panda.max_contact_points)
+        model = load_scene(os.path.join(ASSETS, self.scene), cfg.panda.base_pos, cfg.panda.max_contact_points,
+                           cfg.panda.timestep)
         self.robot = Panda(model, cfg.panda)
         self.object_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, self.object_name)
         joint = model.body_jntadr[self.object_body]
         self.object_qpos = int(model.jnt_qposadr[joint])
         self.qpos0 = jnp.asarray(model.qpos0, jnp.float32)
 
+    def with_panda(self, panda: PandaConfig) -> "PandaTask":
+        """The same task with another robot and physics configuration."""
+        return type(self)(dataclasses.replace(self.cfg, panda=panda))
+
     def with_max_contact_points(self, cap: int | None) -> "PandaTask":
         """The same task with MJX's contacts capped at ``cap`` per condim group (PandaConfig.max_contact_points)."""
-        return type(self)(dataclasses.replace(self.cfg, panda=dataclasses.replace(self.cfg.panda, max_contact_points=cap)))
+        return self.with_panda(dataclasses.replace(self.cfg.panda, max_contact_points=cap))
+
+    def with_timestep(self, timestep: float) -> "PandaTask":
+        """The same task integrated at ``timestep`` s, control still at 20 Hz (PandaConfig.at_timestep)."""
+        return self.with_panda(self.cfg.panda.at_timestep(timestep))
 
     @functools.cached_property
     def observation_size(self) -> int:

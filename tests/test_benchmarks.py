@@ -25,15 +25,18 @@ def test_maze_benchmark_writes_json_and_plot(tmp_path, capsys):
     assert sum(line.lstrip().startswith(("x1 seeds", "x4 seeds")) for line in printed) == 2
 
 
-def test_contact_cap_reaches_the_benchmarked_scene():
-    """--max-contact-points rebuilds a robot task's env with the cap (and leaves the maze, which has no contacts)."""
+def test_physics_options_reach_the_benchmarked_scene():
+    """--max-contact-points and --timestep rebuild a robot task's env with them (and leave the maze, which has
+    neither); --skip raw leaves out the raw physics beside the env step."""
     from conftest import experiment_task
     from mujoco.mjx._src.collision_driver import make_condim
 
     bench = script("benchmarks/run.py")
-    (key, measure, _), = bench.parts("square", experiment_task("square"), ["dppo", "pretrain"], ["mlp"], [16],
-                                     max_contact_points=32)
-    assert key == "env" and len(make_condim(measure.args[0].robot.mj_model)) == 64
+    (key, measure, _), = bench.parts("square", experiment_task("square"), ["raw", "dppo", "pretrain"], ["mlp"], [16],
+                                     max_contact_points=32, timestep=0.005)
+    env = measure.args[0]
+    assert key == "env" and len(make_condim(env.robot.mj_model)) == 64 and not measure.keywords["raw"]
+    assert env.robot.mj_model.opt.timestep == 0.005 and env.cfg.panda.substeps == 10
     (_, measure, _), = bench.parts("maze", experiment_task("maze"), ["dppo", "pretrain"], ["mlp"], [16],
-                                   max_contact_points=32)
-    assert not hasattr(measure.args[0], "robot")
+                                   max_contact_points=32, timestep=0.005)
+    assert not hasattr(measure.args[0], "robot") and measure.keywords["raw"]

@@ -77,6 +77,19 @@ def test_gripper_ramps_and_closes(env, batch):
     assert (np.asarray(states.obs[:, 17]) < 0.005).all(), "an empty gripper closes fully"
 
 
+def test_coarser_timestep_keeps_control_at_20hz(env):
+    """PandaConfig.at_timestep: fewer, longer physics steps per control step, the gripper as fast per second."""
+    coarse = env.with_timestep(0.005)
+    assert coarse.robot.mj_model.opt.timestep == 0.005 and env.robot.mj_model.opt.timestep == 0.002
+    cfg = coarse.cfg.panda
+    assert cfg.substeps == 10 and cfg.timestep * cfg.substeps == pytest.approx(0.05)
+    assert cfg.gripper_speed * cfg.substeps == pytest.approx(25 * 0.01)
+    assert panda.PandaConfig().at_timestep(0.002) == panda.PandaConfig()
+    for bad in (0.003, 0.0, -0.005):
+        with pytest.raises(ValueError, match="timestep must divide"):
+            panda.PandaConfig().at_timestep(bad)
+
+
 def test_lifted_cube_succeeds_and_ends_the_episode(env, batch):
     states, step = batch
     data_ = states.physics.data
