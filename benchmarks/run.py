@@ -136,11 +136,9 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
 def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_points: int | None = None,
           timestep: float | None = None) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
     """(row key, measure(size) -> row, sizes) for every part of one task's benchmark, in the order they run."""
+    if BENCH[name]["action"] is robot_action:  # the physics options change robot scenes (the maze has none)
+        task = pipeline.with_physics(task, timestep, max_contact_points)
     env = task.make_env()
-    if max_contact_points is not None and hasattr(env, "robot"):  # a robot scene with capped contacts
-        env = env.with_max_contact_points(max_contact_points)
-    if timestep is not None and hasattr(env, "robot"):
-        env = env.with_timestep(timestep)
     dataset = synthetic_dataset(env)
     norms = Normalisers(dataset.obs_norm, dataset.action_norm)
     todo = []
@@ -188,7 +186,8 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     device = jax.devices()[0]
     results = {"device": getattr(device, "device_kind", str(device)), "platform": device.platform,
-               "jax": jax.__version__, "max_contact_points": args.max_contact_points, "timestep": args.timestep, "tasks": {}}
+               "jax": jax.__version__, "max_contact_points": args.max_contact_points, "timestep": args.timestep,
+               "tasks": {}}
     print(f"device: {results['device']} ({results['platform']}), jax {results['jax']}", flush=True)
     for name in args.tasks:
         task = pipeline.load_task(os.path.join(ROOT, "experiments", f"{name}_dppo.py"))

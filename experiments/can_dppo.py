@@ -18,7 +18,7 @@ from sajax.policy import PolicySpec
 TASK = pipeline.Task(
     name="can",
     make_env=can.Can,
-    make_demos=lambda num, seed: can.make_demos(num, seed)[0],
+    make_demos=lambda env, num, seed: can.make_demos(num, seed, cfg=env.cfg)[0],
     obs_keys=panda.OBS_KEYS,
     obs_splits=can.OBS_SPLITS,
     # The paper's horizons; an MLP denoiser as in DPPO's robomimic configs (--denoiser unet: the paper's U-Net).

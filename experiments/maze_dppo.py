@@ -22,7 +22,7 @@ from sajax.policy import PolicySpec
 TASK = pipeline.Task(
     name="maze",
     make_env=maze.Maze,
-    make_demos=lambda num, seed: maze.make_demos(num, seed),
+    make_demos=lambda env, num, seed: maze.make_demos(num, seed, env.cfg),
     obs_keys=("robot_pos",),
     obs_splits=(2,),
     # The paper's maze horizons (prediction 4, execution 2). An MLP denoiser keeps the CPU run short.

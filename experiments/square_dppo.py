@@ -18,7 +18,7 @@ from sajax.policy import PolicySpec
 TASK = pipeline.Task(
     name="square",
     make_env=square.Square,
-    make_demos=lambda num, seed: square.make_demos(num, seed)[0],
+    make_demos=lambda env, num, seed: square.make_demos(num, seed, cfg=env.cfg)[0],
     obs_keys=panda.OBS_KEYS,
     obs_splits=square.OBS_SPLITS,
     # The paper's horizons; an MLP denoiser as in DPPO's robomimic configs (--denoiser unet: the paper's U-Net).

@@ -112,6 +112,8 @@ def main(argv: list[str] | None = None) -> None:
         return
     task = pipeline.load_task(os.path.join(ROOT, "experiments", "square_dppo.py"))
     try:
+        saved = pipeline.saved_run(args.run)[1]
+        task = pipeline.with_physics(task, saved.timestep, saved.max_contact_points)  # the run's own physics
         lanes, policy, params, norms, steps = pretrained_lanes(args.run, task, args.pretrain_steps)
     except InputError as err:  # not a run directory: one line, no traceback
         raise SystemExit(f"error: {err}") from None

@@ -39,7 +39,7 @@ Method = Literal["speedaug", "noaccel", "accel", "demospeedup", "speedtuning"]
 class Task:
     name: str
     make_env: Callable[[], Env]
-    make_demos: Callable[[int, int], list]  # (num_demos, seed) -> [{"obs": (T, Do), "actions": (T, A)}]
+    make_demos: Callable[[Env, int, int], list]  # (env, num_demos, seed) -> [{"obs": (T, Do), "actions": (T, A)}]
     obs_keys: tuple[str, ...]
     obs_splits: tuple[int, ...]
     policy: PolicySpec
@@ -83,6 +83,11 @@ class Args:
     """demonstrations to generate when the demo file is missing (task default if unset)"""
     demo_file: str | None = None
     """your robomimic-layout HDF5 file; by default runs/demos/<task>.hdf5, generated when missing"""
+    timestep: float | None = None
+    """robot tasks: the physics timestep in s (default robosuite's 0.002; it must divide the 0.05 s control
+    step, which stays); a coarser one is faster; its demos are made under it (runs/demos/<task>_dt<s>.hdf5)"""
+    max_contact_points: int | None = None
+    """robot tasks: cap MJX's contacts per condim group (exact while no more touch at once; Square: 32)"""
     out: str = "runs/experiment"
     """output directory: results.json, log.csv, curves.png, summary.md, config.json"""
     progress: bool = True
@@ -106,10 +111,31 @@ class Args:
                   ((self.iterations is None or self.iterations >= 1) and self.eval_every >= 1,
                    "--iterations and --eval-every must be >= 1"),
                   (self.eval_episodes >= 1, "--eval-episodes must be >= 1"),
+                  (self.timestep is None or self.timestep > 0, f"--timestep must be > 0, got {self.timestep}"),
                   (len(set(self.method)) == len(self.method) and self.method, "--method: give each method once")]
         for ok, message in checks:
             if not ok:
                 raise InputError(message)
+
+
+def with_physics(task: Task, timestep: float | None = None, max_contact_points: int | None = None) -> Task:
+    """``task`` with its robot's physics changed (``--timestep``, ``--max-contact-points``); unchanged if both
+    are None. Its demos are made in the changed env too, so that they are what that physics does."""
+    if timestep is None and max_contact_points is None:
+        return task
+    if not hasattr(task.make_env(), "with_panda"):
+        raise InputError(f"--timestep and --max-contact-points change a robot's physics; {task.name} has none")
+
+    def make_env() -> Env:
+        env = task.make_env()
+        env = env if max_contact_points is None else env.with_max_contact_points(max_contact_points)
+        return env if timestep is None else env.with_timestep(timestep)
+
+    try:
+        make_env()  # a timestep that does not divide the control step, a cap below 1: one line, before any work
+    except ValueError as err:
+        raise InputError(str(err)) from None
+    return dataclasses.replace(task, make_env=make_env)
 
 
 def smoke_sized(task: Task) -> Task:
@@ -127,13 +153,22 @@ def smoke_sized(task: Task) -> Task:
         dppo=dataclasses.replace(task.dppo, num_envs=4, steps_per_iter=2, minibatch_size=32, epochs=1))
 
 
+def default_demo_file(task: Task, args: Args) -> str:
+    """runs/demos/<task>.hdf5; <task>_dt<timestep>.hdf5 for demos made under another physics timestep (a
+    contact cap changes nothing while it is exact, so its demos are shared); a --smoke run's few demos go
+    to <task>..._smoke.hdf5, where no full run picks them up."""
+    suffix = ("" if args.timestep is None else f"_dt{args.timestep:g}") + ("_smoke" if args.smoke else "")
+    return os.path.join("runs", "demos", f"{task.name}{suffix}.hdf5")
+
+
 def load_or_make_demos(task: Task, args: Args) -> list:
-    path = args.demo_file or os.path.join("runs", "demos", f"{task.name}.hdf5")
+    """``task`` must have ``args``' physics already (``with_physics``): missing demos are made in its env."""
+    path = args.demo_file or default_demo_file(task, args)
+    env = task.make_env()
     if not os.path.exists(path) and args.demo_file is None:
-        demos = task.make_demos(args.demos or task.num_demos, 0)
+        demos = task.make_demos(env, args.demos or task.num_demos, 0)
         data.save_demos(path, demos, task.obs_keys, task.obs_splits, {"env_name": task.name})
     demos = data.load_demos(path, task.obs_keys)
-    env = task.make_env()
     obs_dim, action_dim = demos[0]["obs"].shape[1], demos[0]["actions"].shape[1]
     if (obs_dim, action_dim) != (env.observation_size, env.action_size):
         raise data.DemoFileError(f"{path}: demos have obs dim {obs_dim} / action dim {action_dim}, but the "
@@ -154,6 +189,7 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     evaluation point. ``resume`` continues from the latest of them (the CLI's ``--resume DIR``).
     """
     args.validate()
+    task = with_physics(task, args.timestep, args.max_contact_points)
     if args.smoke:
         # the sizes come from smoke_sized(task): unset the flags that would override them
         task, args = smoke_sized(task), dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4,

@@ -4,12 +4,14 @@ import dataclasses
 import json
 import os
 
+import numpy as np
 import pytest
-from conftest import maze_task
+from conftest import experiment_task, maze_task
 
 import sajax  # noqa: F401
 from envs import maze
 from sajax import pipeline
+from sajax.errors import InputError
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +24,7 @@ def tiny_run(tmp_path_factory):
         # (at the default 0.08 the first iterations go to fixing clipped corners).
         wide = dataclasses.replace(maze.default_config(), demo_clearance=0.25)
         task = dataclasses.replace(maze_task(), make_env=lambda: maze.Maze(wide),
-                                   make_demos=lambda num, seed: maze.make_demos(num, seed, wide))
+                                   make_demos=lambda env, num, seed: maze.make_demos(num, seed, env.cfg))
         # no --iterations: the task's default number runs (and config.json saves it)
         task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=1500), iterations=8)
         args = pipeline.Args(method=("noaccel",), seeds=1, eval_every=4, eval_episodes=100, demos=40,
@@ -73,3 +75,32 @@ def test_minibatch_larger_than_an_iteration_is_rejected():
     cfg = dataclasses.replace(task.dppo, num_envs=2, steps_per_iter=2)
     with pytest.raises(ValueError, match="minibatch_size"):
         cfg.minibatches(task.policy.finetuned_steps)
+
+
+def test_physics_options_change_the_env_and_its_demos(tmp_path, monkeypatch):
+    """--timestep / --max-contact-points rebuild a robot task's env; missing demos are made in that env and go
+    to their own file (demos of another timestep are another physics' motions)."""
+    lift_task = experiment_task("lift")
+    assert pipeline.with_physics(lift_task) is lift_task
+    seen = []
+
+    def fake_demos(env, num, seed):  # records the env it is given; demos of the env's sizes
+        seen.append(env)
+        return [{"obs": np.zeros((5, env.observation_size), np.float32),
+                 "actions": np.zeros((5, env.action_size), np.float32)} for _ in range(num)]
+
+    args = pipeline.Args(timestep=0.005, max_contact_points=16, demos=2)
+    task = dataclasses.replace(pipeline.with_physics(lift_task, args.timestep, args.max_contact_points),
+                               make_demos=fake_demos)
+    monkeypatch.chdir(tmp_path)
+    assert len(pipeline.load_or_make_demos(task, args)) == 2
+    assert os.path.exists(os.path.join("runs", "demos", "lift_dt0.005.hdf5"))
+    assert pipeline.default_demo_file(task, pipeline.Args()) == os.path.join("runs", "demos", "lift.hdf5")
+    assert pipeline.default_demo_file(task, pipeline.Args(smoke=True)).endswith("lift_smoke.hdf5")  # 4 demos
+    (env,) = seen
+    assert env.robot.mj_model.opt.timestep == 0.005 and env.cfg.panda.substeps == 10
+    assert env.cfg.panda.max_contact_points == 16
+    with pytest.raises(InputError, match="timestep must divide"):
+        pipeline.with_physics(lift_task, timestep=0.003)
+    with pytest.raises(InputError, match="maze has none"):
+        pipeline.with_physics(maze_task(), timestep=0.005)

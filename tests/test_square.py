@@ -58,7 +58,7 @@ def test_square_experiment_smoke(tmp_path, monkeypatch):
     results = pipeline.run(experiment_task("square"), args)
     assert os.path.getsize(tmp_path / "out" / "summary.md") > 0
     assert [p["iteration"] for p in results["runs"]["noaccel"][0]["curve"]] == [0, 1, 2]
-    demos = data.load_demos(str(tmp_path / "runs" / "demos" / "square.hdf5"), panda.OBS_KEYS)
+    demos = data.load_demos(str(tmp_path / "runs" / "demos" / "square_smoke.hdf5"), panda.OBS_KEYS)
     lengths = [len(d["actions"]) for d in demos]
     assert len(demos) == 4 and 110 <= np.mean(lengths) <= 190, lengths  # robomimic's Square demos: ~151 steps
     for demo in demos:
