@@ -2,6 +2,7 @@
 
     python experiments/demo_stats.py --task lift --num 200 --speeds 1 3
     python experiments/demo_stats.py --task square can --num 64 --speeds 1 3 --out runs/demo_stats.json
+    python experiments/demo_stats.py --task square --num 64 --speeds 1 1.5 --timestep 0.005   # a physics preset
 
 Speed 3 plays the same motions three times faster (the gripper keeps its physical closing time): it shows
 that the demos are slow on purpose and a x3 speed-up is physically possible (SPEC §5).
@@ -10,6 +11,7 @@ that the demos are slow on purpose and a x3 speed-up is physically possible (SPE
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import time
 
@@ -22,6 +24,8 @@ def main() -> None:
     parser.add_argument("--task", nargs="+", default=["lift"], choices=["lift", "can", "square"])
     parser.add_argument("--num", type=int, default=200)
     parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 3.0])
+    parser.add_argument("--timestep", type=float, default=None, help="physics timestep in s (PandaConfig.at_timestep)")
+    parser.add_argument("--max-contact-points", type=int, default=None, help="MJX's contact cap per condim group")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     rows = []
@@ -29,14 +33,18 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|")
     for task in args.task:
         module = importlib.import_module(f"envs.{task}")
+        cfg = module.default_config()
+        robot = cfg.panda if args.timestep is None else cfg.panda.at_timestep(args.timestep)
+        cfg = dataclasses.replace(cfg, panda=dataclasses.replace(robot, max_contact_points=args.max_contact_points))
         for speed in args.speeds:
             start = time.perf_counter()
             try:
-                _, stats = module.make_demos(args.num, 0, speed=speed, progress=False)
+                _, stats = module.make_demos(args.num, 0, cfg=cfg, speed=speed, progress=False)
             except RuntimeError as err:  # the demonstrator failed in more than half of the episodes
                 print(f"| {task} | {speed:g} | {err} |", flush=True)
                 continue
-            row = {"task": task, "speed": speed, **stats, "seconds": time.perf_counter() - start}
+            row = {"task": task, "speed": speed, "timestep": robot.timestep,
+                   "max_contact_points": args.max_contact_points, **stats, "seconds": time.perf_counter() - start}
             rows.append(row)
             print(f"| {task} | {speed:g} | {row['tried']} | {row['success_rate']:.3f} | {row['mean_length']:.1f} | "
                   f"{row['min_length']} | {row['max_length']} | {row['seconds']:.0f} |", flush=True)
