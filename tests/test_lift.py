@@ -21,10 +21,24 @@ def env():
 
 
 @pytest.fixture(scope="module")
-def batch(env):
-    reset = jax.jit(jax.vmap(env.reset))
-    step = jax.jit(jax.vmap(env.step))
-    return reset(jax.random.split(jax.random.PRNGKey(0), NUM)), step
+def batches(env):
+    """``get(timestep) -> (env, (states, step))``: a batch per physics timestep (robosuite's 0.002 s and the
+    coarser preset), each compiled once, when a test first asks for it."""
+    made = {}
+
+    def get(timestep: float):
+        if timestep not in made:
+            e = env if timestep == env.cfg.panda.timestep else env.with_timestep(timestep)
+            states = jax.jit(jax.vmap(e.reset))(jax.random.split(jax.random.PRNGKey(0), NUM))
+            made[timestep] = e, (states, jax.jit(jax.vmap(e.step)))
+        return made[timestep]
+
+    return get
+
+
+@pytest.fixture(scope="module")
+def batch(batches):
+    return batches(0.002)[1]
 
 
 def hold_action(env, states, gripper):
@@ -48,8 +62,9 @@ def test_reset_matches_robosuite_lift(env, batch):
     assert len(set(np.round(half[:, 0], 6))) == NUM, "cube sizes are drawn per episode"
 
 
-def test_osc_reaches_random_targets(env, batch):
-    states, step = batch
+@pytest.mark.parametrize("timestep", [0.002, 0.005])
+def test_osc_reaches_random_targets(batches, timestep):
+    env, (states, step) = batches(timestep)
     key_pos, key_yaw = jax.random.split(jax.random.PRNGKey(1))
     target_pos = states.obs[:, 10:13] + jax.random.uniform(key_pos, (NUM, 3), minval=-0.1, maxval=0.1)
     yaw = jax.random.uniform(key_yaw, (NUM,), minval=-0.4, maxval=0.4)
@@ -65,11 +80,12 @@ def test_osc_reaches_random_targets(env, batch):
     assert (angle < 0.05).all(), angle
 
 
-def test_gripper_ramps_and_closes(env, batch):
-    states, step = batch
+@pytest.mark.parametrize("timestep", [0.002, 0.005])
+def test_gripper_ramps_and_closes(batches, timestep):
+    env, (states, step) = batches(timestep)
     hold = hold_action(env, states, 1.0)
     states = step(states, hold)
-    # 0.01 per substep, 25 substeps per control step
+    # 0.25 per control step at either timestep (robosuite: 0.01 per substep, 25 substeps)
     np.testing.assert_allclose(np.asarray(states.physics.grip), -1.0 + 25 * 0.01, atol=1e-5)
     for _ in range(9):
         states = step(states, hold)
