@@ -11,12 +11,16 @@ that the demos are slow on purpose and a x3 speed-up is physically possible (SPE
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import importlib
+import os
 import time
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
+from sajax import pipeline
+from sajax.errors import InputError
 from sajax.io import write_json
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def main() -> None:
@@ -33,9 +37,11 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|")
     for task in args.task:
         module = importlib.import_module(f"envs.{task}")
-        cfg = module.default_config()
-        robot = cfg.panda if args.timestep is None else cfg.panda.at_timestep(args.timestep)
-        cfg = dataclasses.replace(cfg, panda=dataclasses.replace(robot, max_contact_points=args.max_contact_points))
+        experiment = pipeline.load_task(os.path.join(ROOT, "experiments", f"{task}_dppo.py"))
+        try:  # the experiments' own --timestep / --max-contact-points
+            cfg = pipeline.with_physics(experiment, args.timestep, args.max_contact_points).make_env().cfg
+        except InputError as err:
+            raise SystemExit(f"error: {err}") from None
         for speed in args.speeds:
             start = time.perf_counter()
             try:
@@ -43,7 +49,7 @@ def main() -> None:
             except RuntimeError as err:  # the demonstrator failed in more than half of the episodes
                 print(f"| {task} | {speed:g} | {err} |", flush=True)
                 continue
-            row = {"task": task, "speed": speed, "timestep": robot.timestep,
+            row = {"task": task, "speed": speed, "timestep": cfg.panda.timestep,
                    "max_contact_points": args.max_contact_points, **stats, "seconds": time.perf_counter() - start}
             rows.append(row)
             print(f"| {task} | {speed:g} | {row['tried']} | {row['success_rate']:.3f} | {row['mean_length']:.1f} | "

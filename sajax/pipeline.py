@@ -123,16 +123,18 @@ def with_physics(task: Task, timestep: float | None = None, max_contact_points: 
     are None. Its demos are made in the changed env too, so that they are what that physics does."""
     if timestep is None and max_contact_points is None:
         return task
-    if not hasattr(task.make_env(), "with_panda"):
-        raise InputError(f"--timestep and --max-contact-points change a robot's physics; {task.name} has none")
 
     def make_env() -> Env:
         env = task.make_env()
-        env = env if max_contact_points is None else env.with_max_contact_points(max_contact_points)
-        return env if timestep is None else env.with_timestep(timestep)
+        if not hasattr(env, "with_panda"):
+            raise InputError(f"--timestep and --max-contact-points change a robot's physics; {task.name} has none")
+        robot = env.cfg.panda if timestep is None else env.cfg.panda.at_timestep(timestep)
+        if max_contact_points is not None:
+            robot = dataclasses.replace(robot, max_contact_points=max_contact_points)
+        return env.with_panda(robot)
 
     try:
-        make_env()  # a timestep that does not divide the control step, a cap below 1: one line, before any work
+        make_env()  # no robot, a timestep that does not divide the control step, a cap below 1: one line, first
     except ValueError as err:
         raise InputError(str(err)) from None
     return dataclasses.replace(task, make_env=make_env)
