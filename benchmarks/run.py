@@ -5,6 +5,7 @@
     python benchmarks/run.py --envs 64 --denoisers mlp --out runs/bench_cpu.json   # CPU-sized
     python benchmarks/run.py --tasks square --skip dppo pretrain --max-contact-points 32   # capped contacts
     python benchmarks/run.py --tasks square --skip raw dppo pretrain --timestep 0.005     # coarser physics preset
+    python benchmarks/run.py --tasks square --skip dppo pretrain --impl warp              # MuJoCo Warp's physics
 
 Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
 the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
@@ -69,10 +70,8 @@ def timed(fn, *args, repeats: int):
     return first, (time.perf_counter() - start) / repeats, out
 
 
-def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int = 3, raw: bool = True,
-                         warp: bool = False) -> dict:
-    """Control steps/s of the env, and (``raw``) of the raw physics under it where it has a robot, and (``warp``)
-    of that physics through MuJoCo Warp."""
+def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int = 3, raw: bool = True) -> dict:
+    """Control steps/s of the env, and (``raw``) of the raw physics under it where it has a robot."""
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), num_envs))
 
     def scan(step):
@@ -93,55 +92,7 @@ def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int
     if raw and hasattr(env, "robot"):
         raw_compile, raw_rate = scan(lambda s, k: s.replace(physics=env.robot.raw_physics_step(s.physics)))
         row.update(raw_compile_s=raw_compile, raw_steps_per_s=raw_rate, env_over_raw=rate / raw_rate)
-    if warp and hasattr(env, "robot"):
-        row.update(warp_raw_steps_per_s(env, num_envs, steps, repeats))
-        if raw:
-            row["warp_over_raw"] = row["warp_raw_steps_per_s"] / row["raw_steps_per_s"]
     return row
-
-
-def warp_raw_physics(env, num_envs: int, steps: int):
-    """``(run, joints)``: ``run(joints) -> (joints,)`` steps the raw physics of ``env``'s scene ``steps`` control
-    steps through MuJoCo Warp (``impl='warp'``, needs warp-lang), as ``Panda.raw_physics_step`` does through
-    MJX-JAX: ``mjx.step`` x substeps, the arm's torques held at the control step's first bias forces; ``joints``
-    is (qpos, qvel) of ``num_envs`` resets. The objects keep the scene's default sizes (one model for all worlds).
-
-    Warp allocates contacts and constraint rows up front: as many per env as MJX-JAX's fixed-size data holds,
-    so that Warp keeps whatever MJX-JAX would."""
-    from mujoco import mjx
-    from mujoco.mjx.third_party.mujoco_warp import OverflowType
-
-    robot = env.robot
-    jax_data = mjx.make_data(robot.model)
-    model = mjx.put_model(robot.mj_model, impl="warp")
-    # MJX-JAX stops its line search at ls_iterations without a word; Warp would print it every substep
-    opt = model.opt._impl.replace(warn_overflow=int(model.opt._impl.warn_overflow & ~OverflowType.LS_ITERATIONS))
-    model = model.replace(opt=model.opt.replace(_impl=opt))
-    blank = mjx.make_data(robot.mj_model, impl="warp", naconmax=num_envs * max(jax_data._impl.ncon, 1),
-                          njmax=max(jax_data._impl.efc_J.shape[0], 1))
-
-    def control_step(data, _):
-        torques = jnp.clip(data.qfrc_bias[robot.arm_dofs], -robot.torque_limit, robot.torque_limit)
-        data = data.replace(ctrl=data.ctrl.at[:7].set(torques))
-        data, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), data, None, length=robot.cfg.substeps)
-        return data, None
-
-    @jax.jit
-    def run(joints):  # only (qpos, qvel) cross the jit boundary: Warp's data holds unbatched index arrays
-        def one(qpos, qvel):
-            data, _ = jax.lax.scan(control_step, blank.replace(qpos=qpos, qvel=qvel), None, length=steps)
-            return data.qpos, data.qvel
-        return (jax.vmap(one)(*joints),)
-
-    start = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), num_envs)).physics.data
-    return run, (start.qpos, start.qvel)
-
-
-def warp_raw_steps_per_s(env, num_envs: int, steps: int, repeats: int = 3) -> dict:
-    """Control steps/s of ``warp_raw_physics`` (compile apart)."""
-    run, joints = warp_raw_physics(env, num_envs, steps)
-    first, warm, _ = timed(run, joints, repeats=repeats)
-    return {"warp_compile_s": first - warm, "warp_raw_steps_per_s": num_envs * steps / warm}
 
 
 def dppo_loop(task: pipeline.Task, spec, env, norms, num_envs: int, repeats: int = 2) -> dict:
@@ -184,17 +135,17 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
 
 
 def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_points: int | None = None,
-          timestep: float | None = None, warp: bool = False) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
+          timestep: float | None = None, impl: str = "jax") -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
     """(row key, measure(size) -> row, sizes) for every part of one task's benchmark, in the order they run."""
     if BENCH[name]["action"] is robot_action:  # the physics options change robot scenes (the maze has none)
-        task = pipeline.with_physics(task, timestep, max_contact_points)
+        task = pipeline.with_physics(task, timestep, max_contact_points, impl, worlds=max(envs))
     env = task.make_env()
     dataset = synthetic_dataset(env)
     norms = Normalisers(dataset.obs_norm, dataset.action_norm)
     todo = []
     if "env" not in skip:
         todo.append(("env", functools.partial(env_steps_per_second, env, steps=BENCH[name]["steps"],
-                                              action_fn=BENCH[name]["action"], raw="raw" not in skip, warp=warp), envs))
+                                              action_fn=BENCH[name]["action"], raw="raw" not in skip), envs))
     for denoiser in denoisers:
         spec = dataclasses.replace(task.policy, denoiser=denoiser)
         if "dppo" not in skip:
@@ -204,8 +155,7 @@ def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_poi
     return todo
 
 
-HEADERS = {"env": "env control steps/s (compile s), robot scenes also | raw physics control steps/s, env / raw"
-                  " [| raw physics through MuJoCo Warp]",
+HEADERS = {"env": "env control steps/s (compile s), robot scenes also | raw physics control steps/s, env / raw",
            "dppo": "DPPO loop, {denoiser} denoiser: env steps/s (iteration s = rollout s + update s, compile s, "
                    "updates / iteration)",
            "pretrain": "pre-training, {denoiser} denoiser: grad steps/s per seed (compile s)"}
@@ -215,8 +165,7 @@ def format_row(key: str, r: dict) -> str:
     """One measured row of part ``key`` (env, dppo_<denoiser>, pretrain_<denoiser>) as a line of the table."""
     if key == "env":
         raw = f"  | {r['raw_steps_per_s']:>12,.0f}  {r['env_over_raw']:.0%}" if "raw_steps_per_s" in r else ""
-        warp = f"  | Warp {r['warp_raw_steps_per_s']:>12,.0f}" if "warp_raw_steps_per_s" in r else ""
-        return f"  {r['envs']:>6} envs  {r['steps_per_s']:>12,.0f}  ({r['compile_s']:.1f}){raw}{warp}"
+        return f"  {r['envs']:>6} envs  {r['steps_per_s']:>12,.0f}  ({r['compile_s']:.1f}){raw}"
     if key.startswith("dppo_"):
         return (f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f} = {r['rollout_s']:.3f}"
                 f" + {r['update_s']:.3f}, {r['compile_s']:.1f}, {r['updates_per_iteration']})")
@@ -234,20 +183,21 @@ def main(argv: list[str] | None = None) -> dict:
                         help="robot scenes: cap MJX's contacts per condim group (envs.panda.PandaConfig)")
     parser.add_argument("--timestep", type=float, default=None,
                         help="robot scenes: physics timestep in s, control still at 20 Hz (PandaConfig.at_timestep)")
-    parser.add_argument("--warp", action="store_true",
-                        help="robot scenes: also time their raw physics through MuJoCo Warp (needs warp-lang)")
+    parser.add_argument("--impl", default="jax", choices=["jax", "warp"],
+                        help="robot scenes: the MJX implementation that steps the physics (warp: MuJoCo Warp, needs "
+                             "warp-lang; env step and raw physics both through it)")
     parser.add_argument("--out", default="runs/bench.json", help="the JSON; the plot goes beside it (.png)")
     args = parser.parse_args(argv)
     device = jax.devices()[0]
     results = {"device": getattr(device, "device_kind", str(device)), "platform": device.platform,
                "jax": jax.__version__, "max_contact_points": args.max_contact_points, "timestep": args.timestep,
-               "warp": args.warp, "tasks": {}}
+               "impl": args.impl, "tasks": {}}
     print(f"device: {results['device']} ({results['platform']}), jax {results['jax']}", flush=True)
     for name in args.tasks:
         task = pipeline.load_task(os.path.join(ROOT, "experiments", f"{name}_dppo.py"))
         row = results["tasks"][name] = {}
         for key, measure, sizes in parts(name, task, args.skip, args.denoisers, args.envs, args.max_contact_points,
-                                            args.timestep, args.warp):
+                                            args.timestep, args.impl):
             row[key] = []
             print(f"\n{name}, {HEADERS[key.split('_')[0]].format(denoiser=key.partition('_')[2])}", flush=True)
             for size in sizes:
@@ -266,7 +216,6 @@ def plot(path: str, results: dict) -> None:
     fig, axes = plt.subplots(1, len(tasks), figsize=(4.5 * len(tasks), 3.8), squeeze=False)
     for ax, (name, row) in zip(axes[0], tasks.items()):
         lines = {"env step": ("env", "steps_per_s"), "raw MJX physics": ("env", "raw_steps_per_s"),
-                 "raw MuJoCo Warp physics": ("env", "warp_raw_steps_per_s"),
                  **{f"DPPO loop ({key.split('_')[1]})": (key, "env_steps_per_s") for key in row if key.startswith("dppo_")}}
         for label, (part, field) in lines.items():
             points = [(r["envs"], r[field]) for r in row.get(part, []) if field in r]
@@ -276,7 +225,8 @@ def plot(path: str, results: dict) -> None:
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
     axes[0][0].set_ylabel("control steps / s")
-    fig.suptitle(f"sajax throughput\n{results['device']}, jax {results['jax']}", fontsize=10)  # 2 lines: one panel is narrow
+    fig.suptitle(f"sajax throughput\n{results['device']}, jax {results['jax']}, MJX impl {results.get('impl', 'jax')}",
+                 fontsize=10)  # 2 lines: one panel is narrow
     report.save_figure(fig, path)
 
 

@@ -9,7 +9,8 @@ One control step (20 Hz) holds the action's target and runs ``substeps`` physics
 recomputes the OSC torques from the current state (as robosuite does), ramps the gripper by
 ``gripper_speed`` toward the command, and advances MJX by one timestep. The torques come from the same
 forward pass that the physics step uses (position and velocity stages once per substep), so adding the
-controller costs only its own 7 x 7 algebra.
+controller costs only its own 7 x 7 algebra. ``PandaConfig.impl = "warp"`` steps the same substeps with
+MuJoCo Warp instead (envs/backends.py: a whole forward pass for the controller, then the step).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
-from envs import rotations
+from envs import backends, rotations
 from envs.core import State, finish_step, strongly_typed
 
 ASSETS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets")
@@ -52,6 +53,10 @@ class PandaConfig:
     # MJX allocates every contact a scene can produce and solves them all, touching or not; a cap keeps the
     # most penetrating ones per condim (MJX's max_contact_points): exact while no more than that many touch
     max_contact_points: int | None = None
+    # the MJX implementation that steps the physics (envs/backends.py); "warp" needs the most envs stepped in
+    # one vmapped call, since MuJoCo Warp allocates contact slots for all of them at once
+    impl: backends.Impl = "jax"
+    worlds: int | None = None
 
     def at_timestep(self, timestep: float) -> "PandaConfig":
         """The same robot with physics steps of ``timestep`` s: control stays at 20 Hz and the gripper closes
@@ -111,7 +116,8 @@ class Panda:
     def __init__(self, model: mujoco.MjModel, cfg: PandaConfig | None = None):
         self.cfg = cfg or PandaConfig()
         self.mj_model = model
-        self.model = mjx.put_model(model)
+        self.model = mjx.put_model(model)  # MJX-JAX: resets and kinematics, whichever impl steps the physics
+        self.backend = backends.make_backend(model, self.model, self.cfg.impl, self.cfg.worlds)
         joint = lambda name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)  # noqa: E731
         self.arm_qpos = np.array([model.jnt_qposadr[joint(n)] for n in ARM_JOINTS])
         self.arm_dofs = np.array([model.jnt_dofadr[joint(n)] for n in ARM_JOINTS])
@@ -187,7 +193,7 @@ class Panda:
         kd = 2.0 * math.sqrt(cfg.kp) * cfg.damping_ratio
         jacp, jacr = mjx.jac(model, data, data.site_xpos[self.eef_site], self.hand_body)
         jac = jnp.concatenate([jacp[arm].T, jacr[arm].T])  # (6, 7)
-        mass = mjx.full_m(model, data)[arm][:, arm]
+        mass = backends.dense_mass(model, data)[arm][:, arm]
         mass_inv = jnp.linalg.inv(mass)
         qvel = data.qvel[arm]
         twist = jac @ qvel
@@ -205,42 +211,35 @@ class Panda:
 
     def control_step(self, physics: PandaPhysics, action: jax.Array) -> PandaPhysics:
         """One 20 Hz step toward the absolute target pose ``action`` (7,)."""
-        model = self.model.replace(geom_size=physics.geom_size)
+        backend = self.backend
+        model = backend.model.replace(geom_size=physics.geom_size)
         target_pos = action[:3]
         target_rot = rotations.axis_angle_to_mat(action[3:6])
         command = jnp.sign(action[6])
 
         def substep(carry, _):
             data, grip = carry
-            data = mjx.fwd_velocity(model, mjx.fwd_position(model, data))
+            data = backend.controllable(model, data)
             torques = self.osc_torques(model, data, target_pos, target_rot, physics.rest_qpos)
             grip = jnp.clip(grip + self.cfg.gripper_speed * command, -1.0, 1.0)
             fingers = jnp.full((2,), 0.5 * FINGER_OPEN, jnp.float32) * (1.0 - grip)
-            data = data.replace(ctrl=jnp.concatenate([torques, fingers]))
-            data = mjx.solve(model, mjx.fwd_acceleration(model, mjx.fwd_actuation(model, data)))
-            return (integrate(model, data), grip), None
+            data = backend.advance(model, data.replace(ctrl=jnp.concatenate([torques, fingers])))
+            return (data, grip), None
 
-        (data, grip), _ = jax.lax.scan(substep, (physics.data, physics.grip), None, length=self.cfg.substeps)
-        return physics.replace(data=data, grip=grip)
+        (data, grip), _ = jax.lax.scan(substep, (backend.enter(physics.data), physics.grip), None,
+                                       length=self.cfg.substeps)
+        return physics.replace(data=backend.leave(physics.data, data), grip=grip)
 
     def raw_physics_step(self, physics: PandaPhysics) -> PandaPhysics:
         """``substeps`` plain ``mjx.step`` calls, the physics ceiling for benchmarks. The arm's torques are held at
         the last step's bias forces (gravity compensation) so that it stays up as under the controller: an arm
         collapsing onto the table would make the ceiling depend on its contacts."""
-        model = self.model.replace(geom_size=physics.geom_size)
+        backend = self.backend
+        model = backend.model.replace(geom_size=physics.geom_size)
         torques = jnp.clip(physics.data.qfrc_bias[self.arm_dofs], -self.torque_limit, self.torque_limit)
-        data = physics.data.replace(ctrl=physics.data.ctrl.at[:7].set(torques))
+        data = backend.enter(physics.data.replace(ctrl=physics.data.ctrl.at[:7].set(torques)))
         data, _ = jax.lax.scan(lambda d, _: (mjx.step(model, d), None), data, None, length=self.cfg.substeps)
-        return physics.replace(data=data)
-
-
-def integrate(model: mjx.Model, data: mjx.Data) -> mjx.Data:
-    """The integrator that ``mjx.step`` would pick for this model."""
-    if model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
-        return mjx.implicit(model, data)
-    if model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER:
-        return mjx.euler(model, data)
-    raise ValueError(f"unsupported integrator {model.opt.integrator}")
+        return physics.replace(data=backend.leave(physics.data, data))
 
 
 class PandaTask:
@@ -274,6 +273,10 @@ class PandaTask:
     def with_max_contact_points(self, cap: int | None) -> "PandaTask":
         """The same task with MJX's contacts capped at ``cap`` per condim group (PandaConfig.max_contact_points)."""
         return self.with_panda(dataclasses.replace(self.cfg.panda, max_contact_points=cap))
+
+    def with_impl(self, impl: backends.Impl, worlds: int | None = None) -> "PandaTask":
+        """The same task stepped by another MJX implementation (``"warp"``: for up to ``worlds`` envs per call)."""
+        return self.with_panda(dataclasses.replace(self.cfg.panda, impl=impl, worlds=worlds))
 
     def with_timestep(self, timestep: float) -> "PandaTask":
         """The same task integrated at ``timestep`` s, control still at 20 Hz (PandaConfig.at_timestep)."""

@@ -88,6 +88,9 @@ class Args:
     step, which stays); a coarser one is faster; its demos are made under it (runs/demos/<task>_dt<s>.hdf5)"""
     max_contact_points: int | None = None
     """robot tasks: cap MJX's contacts per condim group (exact while no more touch at once; Square: 32)"""
+    impl: Literal["jax", "warp"] = "jax"
+    """robot tasks: the MJX implementation that steps the physics; warp: MuJoCo Warp (NVIDIA GPUs, one device;
+    pip install -e ".[warp]"), the same physics as jax to float precision"""
     out: str = "runs/experiment"
     """output directory: results.json, log.csv, curves.png, summary.md, config.json"""
     progress: bool = True
@@ -118,26 +121,37 @@ class Args:
                 raise InputError(message)
 
 
-def with_physics(task: Task, timestep: float | None = None, max_contact_points: int | None = None) -> Task:
-    """``task`` with its robot's physics changed (``--timestep``, ``--max-contact-points``); unchanged if both
-    are None. Its demos are made in the changed env too, so that they are what that physics does."""
-    if timestep is None and max_contact_points is None:
+def with_physics(task: Task, timestep: float | None = None, max_contact_points: int | None = None,
+                 impl: str = "jax", worlds: int | None = None) -> Task:
+    """``task`` with its robot's physics changed (``--timestep``, ``--max-contact-points``, ``--impl``, the last
+    for up to ``worlds`` envs per vmapped call); unchanged if none is given. Its demos are made in the changed
+    env too, so that they are what that physics does."""
+    if timestep is None and max_contact_points is None and impl == "jax":
         return task
 
     def make_env() -> Env:
         env = task.make_env()
         if not hasattr(env, "with_panda"):
-            raise InputError(f"--timestep and --max-contact-points change a robot's physics; {task.name} has none")
+            raise InputError(f"--timestep, --max-contact-points and --impl change a robot's physics; {task.name} "
+                             "has none")
         robot = env.cfg.panda if timestep is None else env.cfg.panda.at_timestep(timestep)
+        robot = dataclasses.replace(robot, impl=impl, worlds=worlds)
         if max_contact_points is not None:
             robot = dataclasses.replace(robot, max_contact_points=max_contact_points)
         return env.with_panda(robot)
 
     try:
         make_env()  # no robot, a timestep that does not divide the control step, a cap below 1: one line, first
-    except ValueError as err:
+    except (ValueError, ImportError) as err:
         raise InputError(str(err)) from None
     return dataclasses.replace(task, make_env=make_env)
+
+
+def most_envs_per_call(task: Task, args: Args) -> int:
+    """An upper bound on the envs one vmapped call steps (MuJoCo Warp allocates contact slots for all of them
+    at once): every lane's training envs or evaluation rollouts, or the demonstrator's batch."""
+    lanes = len(dppo_lanes(args)) + ("speedtuning" in args.method) * args.seeds
+    return max(lanes * max(args.num_envs or task.dppo.num_envs, args.eval_episodes), 2 * (args.demos or task.num_demos))
 
 
 def smoke_sized(task: Task) -> Task:
@@ -191,7 +205,7 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     evaluation point. ``resume`` continues from the latest of them (the CLI's ``--resume DIR``).
     """
     args.validate()
-    task = with_physics(task, args.timestep, args.max_contact_points)
+    task = with_physics(task, args.timestep, args.max_contact_points, args.impl, most_envs_per_call(task, args))
     if args.smoke:
         # the sizes come from smoke_sized(task): unset the flags that would override them
         task, args = smoke_sized(task), dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4,

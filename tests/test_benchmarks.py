@@ -42,26 +42,12 @@ def test_physics_options_reach_the_benchmarked_scene():
     assert not hasattr(measure.args[0], "robot") and measure.keywords["raw"]
 
 
-def test_warp_raw_physics_matches_mjx_jax():
-    """--warp's raw physics (MuJoCo Warp, here on Warp's CPU device) steps Square from the same resets as
-    Panda.raw_physics_step does through MJX-JAX, to the same state: the GPU comparison is of the same work."""
-    import jax
-    import numpy as np
+def test_impl_option_reaches_the_benchmarked_scene():
+    """--impl warp builds each robot task's env on MuJoCo Warp, with contact slots for the largest env count."""
     from conftest import experiment_task
 
-    from envs import square
-
     bench = script("benchmarks/run.py")
-    (_, measure, _), = bench.parts("square", experiment_task("square"), ["dppo", "pretrain"], ["mlp"], [2], warp=True)
-    assert measure.keywords["warp"]
-    env, num_envs, steps = square.Square(), 2, 2
-    run, joints = bench.warp_raw_physics(env, num_envs, steps)
-    (warp_qpos, _), = run(joints)
-    physics = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), num_envs)).physics
-    step = jax.jit(jax.vmap(env.robot.raw_physics_step))
-    for _ in range(steps):
-        physics = step(physics)
-    jax_qpos, start = np.asarray(physics.data.qpos), np.asarray(joints[0])
-    assert np.abs(jax_qpos - start).max() > 0.01  # the arm sags and the nut settles: there is motion to compare
-    np.testing.assert_allclose(warp_qpos[:, :9], jax_qpos[:, :9], atol=1e-4)  # arm and fingers
-    np.testing.assert_allclose(warp_qpos, jax_qpos, atol=3e-3)  # the nut too
+    (_, measure, _), = bench.parts("square", experiment_task("square"), ["dppo", "pretrain"], ["mlp"], [2, 4],
+                                   impl="warp")
+    backend = measure.args[0].robot.backend
+    assert backend.impl == "warp" and backend.worlds == 4

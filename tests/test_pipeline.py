@@ -104,3 +104,17 @@ def test_physics_options_change_the_env_and_its_demos(tmp_path, monkeypatch):
         pipeline.with_physics(lift_task, timestep=0.003)
     with pytest.raises(InputError, match="maze has none"):
         pipeline.with_physics(maze_task(), timestep=0.005)
+
+
+def test_impl_option_sizes_warp_for_the_largest_call():
+    """--impl warp steps a robot task on MuJoCo Warp, with contact slots for the most envs a call steps: every
+    lane's training envs or evaluation rollouts (here 2 methods x 3 seeds x 400 rollouts), or the demo batch."""
+    lift_task = experiment_task("lift")
+    args = pipeline.Args(impl="warp", num_envs=64)
+    worlds = pipeline.most_envs_per_call(lift_task, args)
+    assert worlds == 2 * 3 * 400
+    assert pipeline.most_envs_per_call(lift_task, pipeline.Args(num_envs=64, eval_episodes=4, seeds=1)) == 2 * 200
+    backend = pipeline.with_physics(lift_task, impl="warp", worlds=worlds).make_env().robot.backend
+    assert backend.impl == "warp" and backend.worlds == worlds
+    with pytest.raises(InputError, match="worlds >= 1"):
+        pipeline.with_physics(lift_task, impl="warp")

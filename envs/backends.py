@@ -1,0 +1,122 @@
+"""The two MJX implementations a Panda scene can be stepped with, behind one small interface.
+
+``"jax"`` (MJX-JAX, the default) runs the forward pass in stages, so the controller reads the position and
+velocity stages of a substep and the rest of the step goes on from there: the torques cost no extra pass.
+``"warp"`` (MuJoCo Warp through MJX's ``impl='warp'``; NVIDIA GPUs, or Warp's slow CPU device; needs
+warp-lang) exposes only whole passes, so each substep runs ``forward`` for the controller and then ``step``
+(about twice the physics of a substep); on Square its raw physics is 7x MJX-JAX's on an H100
+(docs/PERFORMANCE.md), which leaves it well ahead.
+
+Env state always holds an MJX-JAX ``mjx.Data``: Warp's data also holds index arrays that must stay
+unbatched, and contact slots shared by every world of a call, so it cannot be the state that vmapped
+``reset`` / ``step`` pass around. A Warp control step copies the state into one Warp data allocated for
+``worlds`` envs (``enter``), steps it, and copies every public field back (``leave``).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+Impl = Literal["jax", "warp"]
+# mjData's state in MuJoCo's sense (mjSTATE_INTEGRATION): what a step starts from
+STATE_FIELDS = ("time", "qpos", "qvel", "act", "history", "qacc_warmstart", "plugin_state", "ctrl", "qfrc_applied",
+                "xfrc_applied", "eq_active", "mocap_pos", "mocap_quat", "userdata")
+
+
+def integrate(model: mjx.Model, data: mjx.Data) -> mjx.Data:
+    """The integrator that ``mjx.step`` would pick for this model."""
+    if model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST:
+        return mjx.implicit(model, data)
+    if model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER:
+        return mjx.euler(model, data)
+    raise ValueError(f"unsupported integrator {model.opt.integrator}")
+
+
+def dense_mass(model: mjx.Model, data: mjx.Data) -> jax.Array:
+    """(nv, nv) joint-space inertia, whether ``data`` keeps it dense (MJX-JAX on small scenes) or as MuJoCo's
+    sparse lower triangle (Warp)."""
+    stored = data._impl.M
+    if stored.ndim == 2:
+        return stored
+    rows = np.repeat(np.arange(model.nv), np.asarray(model.M_rownnz))
+    lower = jnp.zeros((model.nv, model.nv), stored.dtype).at[rows, np.asarray(model.M_colind)].set(stored)
+    return lower + jnp.tril(lower, -1).T
+
+
+class JaxBackend:
+    """MJX-JAX: the env state's data is what gets stepped."""
+
+    impl = "jax"
+
+    def __init__(self, model: mjx.Model):
+        self.model = model
+
+    def enter(self, data: mjx.Data) -> mjx.Data:
+        return data
+
+    def leave(self, state: mjx.Data, data: mjx.Data) -> mjx.Data:
+        return data
+
+    @staticmethod
+    def controllable(model: mjx.Model, data: mjx.Data) -> mjx.Data:
+        """``data`` with this state's position and velocity stages: kinematics, Jacobians, inertia, bias forces."""
+        return mjx.fwd_velocity(model, mjx.fwd_position(model, data))
+
+    @staticmethod
+    def advance(model: mjx.Model, data: mjx.Data) -> mjx.Data:
+        """The rest of the step from ``controllable``'s output with the controls set."""
+        return integrate(model, mjx.solve(model, mjx.fwd_acceleration(model, mjx.fwd_actuation(model, data))))
+
+
+class WarpBackend:
+    """MuJoCo Warp for up to ``worlds`` envs per vmapped call (contact slots are allocated for all of them)."""
+
+    impl = "warp"
+
+    def __init__(self, mj_model: mujoco.MjModel, worlds: int):
+        if worlds < 1:
+            raise ValueError(f"MuJoCo Warp needs the most envs stepped in one call (worlds >= 1), got {worlds}")
+        try:
+            from mujoco.mjx.third_party.mujoco_warp import OverflowType
+            model = mjx.put_model(mj_model, impl="warp")
+        except ImportError as error:  # MJX reports a missing warp-lang only when asked for it
+            raise ImportError('impl="warp" needs warp-lang: pip install -e ".[warp]"') from error
+        # MJX-JAX stops its line search at ls_iterations without a word; Warp would print it every substep
+        opt = model.opt._impl.replace(warn_overflow=int(model.opt._impl.warn_overflow & ~OverflowType.LS_ITERATIONS))
+        self.model = model.replace(opt=model.opt.replace(_impl=opt))
+        # as many contact and constraint slots per env as MJX-JAX's fixed-size data: Warp drops none it keeps
+        jax_data = mjx.make_data(mj_model)
+        self.worlds = worlds
+        self.blank = mjx.make_data(mj_model, impl="warp", naconmax=worlds * max(jax_data._impl.ncon, 1),
+                                   njmax=max(jax_data._impl.efc_J.shape[0], 1))
+        self.public_fields = tuple(name for name in mjx.Data.__dataclass_fields__ if not name.startswith("_"))
+
+    def enter(self, data: mjx.Data) -> mjx.Data:
+        return self.blank.replace(**{name: getattr(data, name) for name in STATE_FIELDS})
+
+    def leave(self, state: mjx.Data, data: mjx.Data) -> mjx.Data:
+        return state.replace(**{name: getattr(data, name) for name in self.public_fields})
+
+    @staticmethod
+    def controllable(model: mjx.Model, data: mjx.Data) -> mjx.Data:
+        return mjx.forward(model, data)
+
+    @staticmethod
+    def advance(model: mjx.Model, data: mjx.Data) -> mjx.Data:
+        return mjx.step(model, data)
+
+
+def make_backend(mj_model: mujoco.MjModel, jax_model: mjx.Model, impl: Impl = "jax",
+                 worlds: int | None = None) -> JaxBackend | WarpBackend:
+    """The backend ``impl`` for a scene (``jax_model``: its MJX-JAX model, already on the device)."""
+    if impl == "jax":
+        return JaxBackend(jax_model)
+    if impl == "warp":
+        return WarpBackend(mj_model, worlds or 0)
+    raise ValueError(f'impl must be "jax" or "warp", got {impl!r}')
