@@ -82,11 +82,13 @@ class WarpBackend:
     def __init__(self, mj_model: mujoco.MjModel, worlds: int):
         if worlds < 1:
             raise ValueError(f"MuJoCo Warp needs the most envs stepped in one call (worlds >= 1), got {worlds}")
-        try:
-            from mujoco.mjx.third_party.mujoco_warp import OverflowType
-            model = mjx.put_model(mj_model, impl="warp")
-        except ImportError as error:  # MJX reports a missing warp-lang only when asked for it
-            raise ImportError('impl="warp" needs warp-lang: pip install -e ".[warp]"') from error
+        from mujoco.mjx import warp as mjx_warp
+
+        if not mjx_warp.WARP_INSTALLED:
+            raise ImportError('impl="warp" needs warp-lang: pip install -e ".[warp]"')
+        from mujoco.mjx.third_party.mujoco_warp import OverflowType
+
+        model = mjx.put_model(mj_model, impl="warp")
         # MJX-JAX stops its line search at ls_iterations without a word; Warp would print it every substep
         opt = model.opt._impl.replace(warn_overflow=int(model.opt._impl.warn_overflow & ~OverflowType.LS_ITERATIONS))
         self.model = model.replace(opt=model.opt.replace(_impl=opt))

@@ -38,9 +38,14 @@ def test_warp_steps_the_scene_as_mjx_jax_does(make_task):
     assert jax.tree.structure(warp_state) == jax.tree.structure(jax_state)
 
 
-def test_backend_errors():
+def test_backend_errors(monkeypatch):
+    from mujoco.mjx import warp as mjx_warp
+
     model = lift.Lift().robot.mj_model
     with pytest.raises(ValueError, match="worlds >= 1"):
         backends.make_backend(model, None, "warp")
     with pytest.raises(ValueError, match='"jax" or "warp"'):
         backends.make_backend(model, None, "cuda")
+    monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
+    with pytest.raises(ImportError, match=r"pip install -e \"\.\[warp\]\""):
+        backends.make_backend(model, None, "warp", worlds=2)
