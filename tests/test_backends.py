@@ -7,35 +7,51 @@ import pytest
 
 from envs import backends, lift, rotations, square
 
+NUM_ENVS, STEPS = 2, 3
+
+
+def run_both(base, step_fn, start, *args):
+    """``step_fn(env)`` (a per-env function) run STEPS times, vmapped, from ``start`` on MJX-JAX and on Warp."""
+    out = {}
+    for env in (base, base.with_impl("warp", worlds=NUM_ENVS)):
+        step, state = jax.jit(jax.vmap(step_fn(env))), start
+        for _ in range(STEPS):
+            state = step(state, *args)
+        out[env.robot.backend.impl] = state
+    return out["jax"], out["warp"]
+
+
+def resets(env):
+    return jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), NUM_ENVS))
+
 
 @pytest.mark.parametrize("make_task", [lift.Lift, square.Square], ids=["lift", "square"])
-def test_warp_steps_the_scene_as_mjx_jax_does(make_task):
-    """From the same resets, the env step (OSC in every substep, the gripper, observation, success) and the raw
-    physics reach the same states through either implementation; Lift's randomised cube size (a per-env
-    model field) goes through Warp too."""
-    base, num_envs, steps = make_task(), 2, 3
-    warp = base.with_impl("warp", worlds=num_envs)
-    assert warp.robot.backend.impl == "warp" and base.robot.backend.impl == "jax"
-    start = jax.jit(jax.vmap(base.reset))(jax.random.split(jax.random.key(0), num_envs))
+def test_warp_env_step_matches_mjx_jax(make_task):
+    """From the same resets the env step (OSC in every substep, the gripper, observation, success) reaches the
+    same states through either implementation; Lift's randomised cube size (a per-env model field) goes
+    through Warp too, and the state keeps MJX-JAX's data, so vmapped calls pass it around either way."""
+    base = make_task()
+    start = resets(base)
     down = rotations.quat_to_axis_angle(jnp.asarray(base.robot.home_quat))
     # a reach 5 cm forward and down with the gripper closing: the arm moves and the fingers close
     actions = jax.vmap(lambda s: jnp.concatenate([base.robot.eef_pos(s.physics) + jnp.array([0.05, 0.0, -0.05]), down,
                                                   jnp.ones(1)]))(start)
-    states = {}
-    for name, env in (("jax", base), ("warp", warp)):
-        step, raw = jax.jit(jax.vmap(env.step)), jax.jit(jax.vmap(env.robot.raw_physics_step))
-        state, physics = start, start.physics
-        for _ in range(steps):
-            state, physics = step(state, actions), raw(physics)
-        states[name] = (state, physics)
-    (jax_state, jax_raw), (warp_state, warp_raw) = states["jax"], states["warp"]
+    jax_state, warp_state = run_both(base, lambda env: env.step, start, actions)
     assert np.abs(np.asarray(jax_state.physics.data.qpos - start.physics.data.qpos)).max() > 0.01  # it moved
     np.testing.assert_allclose(warp_state.physics.data.qpos, jax_state.physics.data.qpos, atol=1e-5)
     np.testing.assert_allclose(warp_state.obs, jax_state.obs, atol=1e-5)
     np.testing.assert_allclose(warp_state.physics.grip, jax_state.physics.grip)
-    np.testing.assert_allclose(warp_raw.data.qpos, jax_raw.data.qpos, atol=1e-4)
-    # the state keeps MJX-JAX's data, so vmapped calls can pass it around whichever impl steps it
     assert jax.tree.structure(warp_state) == jax.tree.structure(jax_state)
+
+
+def test_warp_raw_physics_matches_mjx_jax():
+    """The benchmark's raw physics (mjx.step x substeps, the arm at its bias forces) on Square, whose rates
+    docs/PERFORMANCE.md compares: the same states through either implementation."""
+    base = square.Square()
+    start = resets(base).physics
+    jax_physics, warp_physics = run_both(base, lambda env: env.robot.raw_physics_step, start)
+    assert np.abs(np.asarray(jax_physics.data.qpos - start.data.qpos)).max() > 0.01  # the arm sags, the nut lands
+    np.testing.assert_allclose(warp_physics.data.qpos, jax_physics.data.qpos, atol=1e-4)
 
 
 def test_backend_errors(monkeypatch):
