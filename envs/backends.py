@@ -75,7 +75,8 @@ class JaxBackend:
 
 
 class WarpBackend:
-    """MuJoCo Warp for up to ``worlds`` envs per vmapped call (contact slots are allocated for all of them)."""
+    """MuJoCo Warp for up to ``worlds`` envs per vmapped call (contact slots are allocated for all of them at
+    once; a call of more envs would run out of them, which Warp's overflow warnings, left on, report)."""
 
     impl = "warp"
 
