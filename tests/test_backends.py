@@ -25,12 +25,12 @@ def resets(env):
     return jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), NUM_ENVS))
 
 
-@pytest.mark.parametrize("make_task", [lift.Lift, square.Square], ids=["lift", "square"])
-def test_warp_env_step_matches_mjx_jax(make_task):
+def test_warp_env_step_matches_mjx_jax():
     """From the same resets the env step (OSC in every substep, the gripper, observation, success) reaches the
     same states through either implementation; Lift's randomised cube size (a per-env model field) goes
-    through Warp too, and the state keeps MJX-JAX's data, so vmapped calls pass it around either way."""
-    base = make_task()
+    through Warp too, and the state keeps MJX-JAX's data, so vmapped calls pass it around either way.
+    (Square's scene goes through Warp in the raw-physics test below: one compile of each is enough for CI.)"""
+    base = lift.Lift()
     start = resets(base)
     down = rotations.quat_to_axis_angle(jnp.asarray(base.robot.home_quat))
     # a reach 5 cm forward and down with the gripper closing: the arm moves and the fingers close
