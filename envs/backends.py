@@ -27,6 +27,8 @@ Impl = Literal["jax", "warp"]
 # mjData's state in MuJoCo's sense (mjSTATE_INTEGRATION): what a step starts from
 STATE_FIELDS = ("time", "qpos", "qvel", "act", "history", "qacc_warmstart", "plugin_state", "ctrl", "qfrc_applied",
                 "xfrc_applied", "eq_active", "mocap_pos", "mocap_quat", "userdata")
+# every field both implementations' data share: what a Warp step hands back to the env state
+PUBLIC_FIELDS = tuple(name for name in mjx.Data.__dataclass_fields__ if not name.startswith("_"))
 
 
 def integrate(model: mjx.Model, data: mjx.Data) -> mjx.Data:
@@ -98,13 +100,12 @@ class WarpBackend:
         self.worlds = worlds
         self.blank = mjx.make_data(mj_model, impl="warp", naconmax=worlds * max(jax_data._impl.ncon, 1),
                                    njmax=max(jax_data._impl.efc_J.shape[0], 1))
-        self.public_fields = tuple(name for name in mjx.Data.__dataclass_fields__ if not name.startswith("_"))
 
     def enter(self, data: mjx.Data) -> mjx.Data:
         return self.blank.replace(**{name: getattr(data, name) for name in STATE_FIELDS})
 
     def leave(self, state: mjx.Data, data: mjx.Data) -> mjx.Data:
-        return state.replace(**{name: getattr(data, name) for name in self.public_fields})
+        return state.replace(**{name: getattr(data, name) for name in PUBLIC_FIELDS})
 
     @staticmethod
     def controllable(model: mjx.Model, data: mjx.Data) -> mjx.Data:
