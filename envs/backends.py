@@ -92,8 +92,10 @@ class WarpBackend:
         from mujoco.mjx.third_party.mujoco_warp import OverflowType
 
         model = mjx.put_model(mj_model, impl="warp")
-        # MJX-JAX stops its line search at ls_iterations without a word; Warp would print it every substep
-        opt = model.opt._impl.replace(warn_overflow=int(model.opt._impl.warn_overflow & ~OverflowType.LS_ITERATIONS))
+        # MJX-JAX stops its solver at iterations and its line search at ls_iterations without a word; Warp
+        # would print both every substep (117K lines in a short Square run); overflows that drop contacts stay on
+        silent = OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS
+        opt = model.opt._impl.replace(warn_overflow=int(model.opt._impl.warn_overflow & ~silent))
         self.model = model.replace(opt=model.opt.replace(_impl=opt))
         # as many contact and constraint slots per env as MJX-JAX's fixed-size data: Warp drops none it keeps
         jax_data = mjx.make_data(mj_model)

@@ -65,3 +65,14 @@ def test_backend_errors(monkeypatch):
     monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
     with pytest.raises(ImportError, match=r"pip install -e \"\.\[warp\]\""):
         backends.make_backend(model, None, "warp", worlds=2)
+
+
+def test_warp_reports_dropped_contacts_but_not_the_solver_limits():
+    """MJX-JAX stops its solver and line search at their iteration limits silently; Warp stays as quiet about
+    them (a short GPU Square run printed 117K such lines) but still reports overflows that drop contacts."""
+    from mujoco.mjx.third_party.mujoco_warp import OverflowType
+
+    warn = OverflowType(int(backends.make_backend(lift.Lift().robot.mj_model, None, "warp", worlds=2)
+                            .model.opt._impl.warn_overflow))
+    assert not warn & (OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS)
+    assert warn & OverflowType.NARROWPHASE and warn & OverflowType.NEFC
