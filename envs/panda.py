@@ -58,6 +58,12 @@ class PandaConfig:
     impl: backends.Impl = "jax"
     worlds: int | None = None
 
+    def __post_init__(self):
+        if self.impl == "warp" and self.max_contact_points is not None:
+            # Warp reads no such cap: it would only shrink the contact slots, leaving the physics uncapped
+            raise ValueError("max_contact_points caps MJX-JAX's contacts; MuJoCo Warp keeps every contact it "
+                             "finds, so give one or the other")
+
     def at_timestep(self, timestep: float) -> "PandaConfig":
         """The same robot with physics steps of ``timestep`` s: control stays at 20 Hz and the gripper closes
         as fast per second, so only the integration gets coarser (SPEC allows such a preset if the scripted

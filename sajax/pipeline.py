@@ -87,7 +87,8 @@ class Args:
     """robot tasks: the physics timestep in s (default robosuite's 0.002; it must divide the 0.05 s control
     step, which stays); a coarser one is faster; its demos are made under it (runs/demos/<task>_dt<s>.hdf5)"""
     max_contact_points: int | None = None
-    """robot tasks: cap MJX's contacts per condim group (exact while no more touch at once; Square: 32)"""
+    """robot tasks: cap MJX-JAX's contacts per condim group (exact while no more touch at once; Square: 32; Warp
+    keeps every contact, so not with --impl warp)"""
     impl: Literal["jax", "warp"] = "jax"
     """robot tasks: the MJX implementation that steps the physics; warp: MuJoCo Warp (NVIDIA GPUs, one device;
     pip install -e ".[warp]"), the same physics as jax to float precision"""

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from envs import backends, lift, rotations, square
+from envs import backends, lift, panda, rotations, square
 
 NUM_ENVS, STEPS = 2, 3
 
@@ -62,6 +62,8 @@ def test_backend_errors(monkeypatch):
         backends.make_backend(model, None, "warp")
     with pytest.raises(ValueError, match='"jax" or "warp"'):
         backends.make_backend(model, None, "cuda")
+    with pytest.raises(ValueError, match="MuJoCo Warp keeps every contact"):
+        panda.PandaConfig(impl="warp", worlds=2, max_contact_points=32)
     monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
     with pytest.raises(ImportError, match=r"pip install -e \"\.\[warp\]\""):
         backends.make_backend(model, None, "warp", worlds=2)

@@ -118,3 +118,5 @@ def test_impl_option_sizes_warp_for_the_largest_call():
     assert backend.impl == "warp" and backend.worlds == worlds
     with pytest.raises(InputError, match="worlds >= 1"):
         pipeline.with_physics(lift_task, impl="warp")
+    with pytest.raises(InputError, match="MuJoCo Warp keeps every contact"):  # Warp reads no contact cap
+        pipeline.with_physics(lift_task, max_contact_points=32, impl="warp", worlds=worlds)
