@@ -4,8 +4,8 @@
 velocity stages of a substep and the rest of the step goes on from there: the torques cost no extra pass.
 ``"warp"`` (MuJoCo Warp through MJX's ``impl='warp'``; NVIDIA GPUs, or Warp's slow CPU device; needs
 warp-lang) exposes only whole passes, so each substep runs ``forward`` for the controller and then ``step``
-(about twice the physics of a raw substep). On an H100 Warp's raw Square physics is 7x MJX-JAX's
-(docs/PERFORMANCE.md); the env step on Warp there is not measured yet.
+(about twice the physics of a raw substep). Even so, on an H100 or H200 Square's env step at 8192 envs is
+4.1-4.3x faster on Warp than on MJX-JAX (docs/PERFORMANCE.md).
 
 Env state always holds an MJX-JAX ``mjx.Data``: Warp's data also holds index arrays that must stay
 unbatched, and contact slots shared by every world of a call, so it cannot be the state that vmapped
