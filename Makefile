@@ -14,14 +14,19 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e ".[dev]"
 	touch $(STAMP)
 
+# Compiling dominates the suite and mostly keeps one core busy, so two pytest workers (one per CI core) take
+# 13 min where one takes 19 on a fresh clone; --dist loadfile keeps a file's shared fixtures on one worker.
+TEST_WORKERS ?= 2
+PYTEST := $(PY) -m pytest -q tests -n $(TEST_WORKERS) --dist loadfile
+
 test: install
-	$(PY) -m pytest -q tests
+	$(PYTEST)
 
 test-unit: install
-	$(PY) -m pytest -q tests -m "not slow"
+	$(PYTEST) -m "not slow"
 
 smoke: install
-	$(PY) -m pytest -q tests -m slow
+	$(PYTEST) -m slow
 
 # The default experiment: SpeedAug vs No-Accel on the 2-D maze, CPU-sized (~15 min on 2 cores).
 RUN_OUT ?= runs/maze-$(shell date +%Y%m%d-%H%M%S)
