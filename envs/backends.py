@@ -3,9 +3,11 @@
 ``"jax"`` (MJX-JAX, the default) runs the forward pass in stages, so the controller reads the position and
 velocity stages of a substep and the rest of the step goes on from there: the torques cost no extra pass.
 ``"warp"`` (MuJoCo Warp through MJX's ``impl='warp'``; NVIDIA GPUs, or Warp's slow CPU device; needs
-warp-lang) exposes only whole passes, so each substep runs ``forward`` for the controller and then ``step``
-(about twice the physics of a raw substep). Even so, on an H100 or H200 Square's env step at 8192 envs is
-4.1-4.3x faster on Warp than on MJX-JAX (docs/PERFORMANCE.md).
+warp-lang) exposes only whole passes. Its ``forward`` would give the controller its inputs but also find and
+solve every contact, work that ``step`` then repeats; so the controller reads MJX-JAX's smooth stages
+(kinematics, inertia, bias forces: no collision, no constraints) of the substep's state instead, and Warp
+runs one ``step`` per substep. On an H100 or H200 Square's env step at 8192 envs was 4.1-4.3x faster on
+Warp than on MJX-JAX with ``forward`` for the controller (docs/PERFORMANCE.md).
 
 Env state always holds an MJX-JAX ``mjx.Data``: Warp's data also holds index arrays that must stay
 unbatched, and contact slots shared by every world of a call, so it cannot be the state that vmapped
@@ -17,10 +19,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-import jax
-import jax.numpy as jnp
 import mujoco
-import numpy as np
 from mujoco import mjx
 
 Impl = Literal["jax", "warp"]
@@ -40,17 +39,6 @@ def integrate(model: mjx.Model, data: mjx.Data) -> mjx.Data:
     raise ValueError(f"unsupported integrator {model.opt.integrator}")
 
 
-def dense_mass(model: mjx.Model, data: mjx.Data) -> jax.Array:
-    """(nv, nv) joint-space inertia, whether ``data`` keeps it dense (MJX-JAX on small scenes) or as MuJoCo's
-    sparse lower triangle (Warp)."""
-    stored = data._impl.M
-    if stored.ndim == 2:
-        return stored
-    rows = np.repeat(np.arange(model.nv), np.asarray(model.M_rownnz))
-    lower = jnp.zeros((model.nv, model.nv), stored.dtype).at[rows, np.asarray(model.M_colind)].set(stored)
-    return lower + jnp.tril(lower, -1).T
-
-
 class JaxBackend:
     """MJX-JAX: the env state's data is what gets stepped."""
 
@@ -66,9 +54,11 @@ class JaxBackend:
         return data
 
     @staticmethod
-    def controllable(model: mjx.Model, data: mjx.Data) -> mjx.Data:
-        """``data`` with this state's position and velocity stages: kinematics, Jacobians, inertia, bias forces."""
-        return mjx.fwd_velocity(model, mjx.fwd_position(model, data))
+    def controllable(model: mjx.Model, data: mjx.Data) -> tuple[mjx.Data, mjx.Data]:
+        """(what the controller reads, what ``advance`` goes on from): here one ``data`` with this state's position
+        and velocity stages (kinematics, Jacobians, inertia, bias forces), which the rest of the step reuses."""
+        data = mjx.fwd_velocity(model, mjx.fwd_position(model, data))
+        return data, data
 
     @staticmethod
     def advance(model: mjx.Model, data: mjx.Data) -> mjx.Data:
@@ -82,7 +72,7 @@ class WarpBackend:
 
     impl = "warp"
 
-    def __init__(self, mj_model: mujoco.MjModel, worlds: int):
+    def __init__(self, mj_model: mujoco.MjModel, jax_model: mjx.Model, worlds: int):
         if worlds < 1:
             raise ValueError(f"MuJoCo Warp needs the most envs stepped in one call (worlds >= 1), got {worlds}")
         from mujoco.mjx import warp as mjx_warp
@@ -102,6 +92,7 @@ class WarpBackend:
         self.worlds = worlds
         self.blank = mjx.make_data(mj_model, impl="warp", naconmax=worlds * max(jax_data._impl.ncon, 1),
                                    njmax=max(jax_data._impl.efc_J.shape[0], 1))
+        self.jax_model, self.jax_blank = jax_model, jax_data
 
     def enter(self, data: mjx.Data) -> mjx.Data:
         return self.blank.replace(**{name: getattr(data, name) for name in STATE_FIELDS})
@@ -109,9 +100,13 @@ class WarpBackend:
     def leave(self, state: mjx.Data, data: mjx.Data) -> mjx.Data:
         return state.replace(**{name: getattr(data, name) for name in PUBLIC_FIELDS})
 
-    @staticmethod
-    def controllable(model: mjx.Model, data: mjx.Data) -> mjx.Data:
-        return mjx.forward(model, data)
+    def controllable(self, model: mjx.Model, data: mjx.Data) -> tuple[mjx.Data, mjx.Data]:
+        """The controller's inputs at ``data``'s state from MJX-JAX's smooth stages, and ``data`` itself."""
+        m = self.jax_model
+        view = self.jax_blank.replace(qpos=data.qpos, qvel=data.qvel, mocap_pos=data.mocap_pos,
+                                      mocap_quat=data.mocap_quat)
+        view = mjx.crb(m, mjx.com_pos(m, mjx.kinematics(m, view)))
+        return mjx.rne(m, mjx.com_vel(m, view)), data
 
     @staticmethod
     def advance(model: mjx.Model, data: mjx.Data) -> mjx.Data:
@@ -124,5 +119,5 @@ def make_backend(mj_model: mujoco.MjModel, jax_model: mjx.Model, impl: Impl = "j
     if impl == "jax":
         return JaxBackend(jax_model)
     if impl == "warp":
-        return WarpBackend(mj_model, worlds or 0)
+        return WarpBackend(mj_model, jax_model, worlds or 0)
     raise ValueError(f'impl must be "jax" or "warp", got {impl!r}')

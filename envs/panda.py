@@ -10,7 +10,7 @@ recomputes the OSC torques from the current state (as robosuite does), ramps the
 ``gripper_speed`` toward the command, and advances MJX by one timestep. The torques come from the same
 forward pass that the physics step uses (position and velocity stages once per substep), so adding the
 controller costs only its own 7 x 7 algebra. ``PandaConfig.impl = "warp"`` steps the same substeps with
-MuJoCo Warp instead (envs/backends.py: a whole forward pass for the controller, then the step).
+MuJoCo Warp instead (envs/backends.py: MJX-JAX's smooth stages for the controller, then Warp's step).
 """
 
 from __future__ import annotations
@@ -193,13 +193,13 @@ class Panda:
                     rest_qpos: jax.Array) -> jax.Array:
         """robosuite's OSC_POSE (absolute, decoupled position / orientation) plus nullspace pull and bias forces.
 
-        ``data`` must hold this state's position and velocity stages (kinematics, mass matrix, qfrc_bias).
+        ``data`` (MJX-JAX's) must hold this state's position and velocity stages (kinematics, mass matrix, qfrc_bias).
         """
         cfg, arm = self.cfg, self.arm_dofs
         kd = 2.0 * math.sqrt(cfg.kp) * cfg.damping_ratio
         jacp, jacr = mjx.jac(model, data, data.site_xpos[self.eef_site], self.hand_body)
         jac = jnp.concatenate([jacp[arm].T, jacr[arm].T])  # (6, 7)
-        mass = backends.dense_mass(model, data)[arm][:, arm]
+        mass = mjx.full_m(model, data)[arm][:, arm]
         mass_inv = jnp.linalg.inv(mass)
         qvel = data.qvel[arm]
         twist = jac @ qvel
@@ -225,8 +225,9 @@ class Panda:
 
         def substep(carry, _):
             data, grip = carry
-            data = backend.controllable(model, data)
-            torques = self.osc_torques(model, data, target_pos, target_rot, physics.rest_qpos)
+            view, data = backend.controllable(model, data)
+            # the JAX model: the controller's inputs are MJX-JAX data on either backend
+            torques = self.osc_torques(self.model, view, target_pos, target_rot, physics.rest_qpos)
             grip = jnp.clip(grip + self.cfg.gripper_speed * command, -1.0, 1.0)
             fingers = jnp.full((2,), 0.5 * FINGER_OPEN, jnp.float32) * (1.0 - grip)
             data = backend.advance(model, data.replace(ctrl=jnp.concatenate([torques, fingers])))

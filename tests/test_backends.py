@@ -27,8 +27,10 @@ def resets(env):
 
 def test_warp_env_step_matches_mjx_jax():
     """From the same resets the env step (OSC in every substep, the gripper, observation, success) reaches the
-    same states through either implementation; Lift's randomised cube size (a per-env model field) goes
-    through Warp too, and the state keeps MJX-JAX's data, so vmapped calls pass it around either way.
+    same states through either implementation (on Warp the controller reads MJX-JAX's smooth stages of each
+    substep's state and Warp steps: a wrong copy of the state would put it off by far more than 1e-5); Lift's
+    randomised cube size (a per-env model field) goes through Warp too, and the state keeps MJX-JAX's data, so
+    vmapped calls pass it around either way.
     (Square's scene goes through Warp in the raw-physics test below: one compile of each is enough for CI.)"""
     base = lift.Lift()
     start = resets(base)
@@ -74,7 +76,8 @@ def test_warp_reports_dropped_contacts_but_not_the_solver_limits():
     them (a short GPU Square run printed 117K such lines) but still reports overflows that drop contacts."""
     from mujoco.mjx.third_party.mujoco_warp import OverflowType
 
-    warn = OverflowType(int(backends.make_backend(lift.Lift().robot.mj_model, None, "warp", worlds=2)
+    robot = lift.Lift().robot
+    warn = OverflowType(int(backends.make_backend(robot.mj_model, robot.model, "warp", worlds=2)
                             .model.opt._impl.warn_overflow))
     assert not warn & (OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS)
     assert warn & OverflowType.NARROWPHASE and warn & OverflowType.NEFC
