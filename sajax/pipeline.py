@@ -14,7 +14,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import threading
 import time
+import warnings
 from typing import Any, Callable, Literal, Sequence
 
 import jax
@@ -369,6 +371,32 @@ def _speedtuning_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
                   jax.vmap(iterate), evaluate_lanes, lambda state: sharding.finetune_shardings(state, ctx.mesh))
 
 
+def compiles_ahead() -> bool:
+    """Whether fine-tuning's programs compile while pre-training runs: not on a CPU, where the compiling would
+    take the cores that pre-training runs on (a CPU-sized Lift run took 9 % longer with it)."""
+    return jax.default_backend() != "cpu"
+
+
+def compile_ahead(programs: Sequence[tuple[Any, tuple]]) -> list[threading.Thread]:
+    """Compiles each (jitted function, arguments or their ``jax.ShapeDtypeStruct``) in a background thread of
+    its own and returns the threads. JAX keeps what ``lower(...).compile()`` made, so a later call with arguments
+    of those shapes and shardings runs it without compiling again. On a GPU a robot task's evaluation and DPPO
+    iteration take about a minute each to compile, about as long as its pre-training, which runs meanwhile."""
+
+    def compile_one(function, arguments):
+        try:
+            function.lower(*arguments).compile()
+        except Exception as error:  # noqa: BLE001 - the first real call compiles it again and raises what is wrong
+            warnings.warn(f"compiling ahead failed, the first call compiles instead: {error!r}", RuntimeWarning,
+                          stacklevel=2)
+
+    threads = [threading.Thread(target=compile_one, args=program, name="sajax-compile-ahead", daemon=True)
+               for program in programs]
+    for thread in threads:
+        thread.start()
+    return threads
+
+
 def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
     """The host loop of one phase: start or resume, iterate, evaluate and checkpoint; returns (curves, timings)."""
     from tqdm.auto import tqdm
@@ -378,8 +406,24 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
     curves: list[list[dict]] = [[] for _ in phase.lanes]
     rows: list[dict] = []
     fresh = checkpointer.latest_step() is None
+    # the programs are built from the state's shape, so that they can compile while pre-training makes the state
+    like = jax.eval_shape(phase.like)
+    shardings = phase.shardings(like)
+    metric_shardings = sharding.lane_shardings(jax.eval_shape(phase.iterate, like)[1], ctx.mesh)
+    iterate = jax.jit(phase.iterate, in_shardings=(shardings,), out_shardings=(shardings, metric_shardings),
+                      donate_argnums=0)
+
+    def evaluation_keys(iteration: int) -> jax.Array:
+        return jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(phase.keys)
+
     if fresh:
+        placed = jax.tree.map(lambda x, s: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=s, weak_type=x.weak_type),
+                              like, shardings)
+        programs = [(phase.evaluate, (placed, evaluation_keys(0))), (iterate, (placed,))]
+        compiling = compile_ahead(programs) if compiles_ahead() else []
         state, timings = phase.start()
+        for thread in compiling:
+            thread.join()
         first = 1
     else:  # resume: the state holds the frozen pre-trained params; the normalisers come saved
         done, saved, meta = checkpointer.restore({"state": phase.like(), "normalisers": ctx.norms})
@@ -400,8 +444,7 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
         nonlocal clock
         # one jitted call with no progress of its own (on CPU a Square evaluation takes minutes): say so
         bar.set_postfix_str(f"evaluating {args.eval_episodes} rollouts x {len(phase.lanes)}", refresh=True)
-        keys = jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(phase.keys)
-        result = jax.device_get(phase.evaluate(state, keys))
+        result = jax.device_get(phase.evaluate(state, evaluation_keys(iteration)))
         steps, failed, diverged = jax.device_get((state.env_steps, state.failed_episodes, state.diverged_chunks))
         # the wall clock goes into the checkpoint too, so that a run killed and resumed still adds up
         now = time.perf_counter()
@@ -422,11 +465,7 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
         bar.set_postfix({m: f"{np.mean([result['success_rate'][i] for i, lane in enumerate(phase.lanes) if lane[0] == m]):.2f}"
                          for m in methods})
 
-    shardings = phase.shardings(state)
     state = jax.device_put(state, shardings)
-    metric_shardings = sharding.lane_shardings(jax.eval_shape(phase.iterate, state)[1], ctx.mesh)
-    iterate = jax.jit(phase.iterate, in_shardings=(shardings,), out_shardings=(shardings, metric_shardings),
-                      donate_argnums=0)
     if fresh:  # the pre-trained policies' point (a run resumed from its iteration-0 checkpoint has it)
         record(0, None)
     for iteration in bar:

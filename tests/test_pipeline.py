@@ -120,3 +120,44 @@ def test_impl_option_sizes_warp_for_the_largest_call():
         pipeline.with_physics(lift_task, impl="warp")
     with pytest.raises(InputError, match="MuJoCo Warp keeps every contact"):  # Warp reads no contact cap
         pipeline.with_physics(lift_task, max_contact_points=32, impl="warp", worlds=worlds)
+
+
+def test_compile_ahead_is_what_the_first_call_runs():
+    import jax
+    import jax.numpy as jnp
+
+    compiles = []
+
+    def count(event, duration, **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiles.append(duration)
+
+    double = jax.jit(lambda x: 2.0 * jnp.sin(x))
+    for thread in pipeline.compile_ahead([(double, (jax.ShapeDtypeStruct((3, 5), jnp.float32),))]):
+        thread.join()
+    x = jnp.ones((3, 5), jnp.float32)
+    jax.monitoring.register_event_duration_secs_listener(count)
+    try:
+        out = double(x)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(count)
+    assert compiles == [], "the call compiled again"
+    np.testing.assert_allclose(out, 2.0 * np.sin(1.0), rtol=1e-6)
+    with pytest.warns(RuntimeWarning, match="compiling ahead failed"):
+        for thread in pipeline.compile_ahead([(jax.jit(lambda x: x @ x), (jax.ShapeDtypeStruct((2, 3), jnp.float32),))]):
+            thread.join()
+
+
+@pytest.mark.slow
+def test_compiling_ahead_changes_no_result(tmp_path, monkeypatch):
+    """The GPU path (fine-tuning's programs compiled while pre-training runs) gives the CPU path's results."""
+    monkeypatch.chdir(tmp_path)
+    task = maze_task()
+    task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=200), iterations=2)
+    runs = {}
+    for ahead in (False, True):
+        monkeypatch.setattr(pipeline, "compiles_ahead", lambda ahead=ahead: ahead)
+        args = pipeline.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=20, demos=10,
+                             out=str(tmp_path / f"ahead_{ahead}"), progress=False)
+        runs[ahead] = pipeline.run(task, args)["runs"]
+    assert runs[True] == runs[False]
