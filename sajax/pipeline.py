@@ -373,7 +373,7 @@ def _speedtuning_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
 
 def compiles_ahead() -> bool:
     """Whether fine-tuning's programs compile while pre-training runs: not on a CPU, where the compiling would
-    take the cores that pre-training runs on (a CPU-sized Lift run took 9 % longer with it)."""
+    take the cores that pre-training runs on (CPU-sized Lift runs took as long or 9 % longer with it)."""
     return jax.default_backend() != "cpu"
 
 
