@@ -207,6 +207,7 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     Checkpoints go to ``args.out/checkpoints``: pre-training after every jitted call, fine-tuning at every
     evaluation point. ``resume`` continues from the latest of them (the CLI's ``--resume DIR``).
     """
+    started = time.perf_counter()
     args.validate()
     task = with_physics(task, args.timestep, args.max_contact_points, args.impl, most_envs_per_call(task, args))
     if args.smoke:
@@ -232,7 +233,9 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
                                                        "speedtuning": dataclasses.asdict(task.speedtuning),
                                                        "speedtuning_horizon": task.speedtuning_horizon,
                                                        "device": str(jax.devices()[0])})
+    demos_started = time.perf_counter()
     demos = load_or_make_demos(task, args)
+    timings = {"demos_s": time.perf_counter() - demos_started}
     dataset = data.ChunkDataset.from_demos(demos)
     norms = Normalisers(obs=dataset.obs_norm, action=dataset.action_norm)
     env = task.make_env()
@@ -244,13 +247,14 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
         phases.append(_dppo_phase(ctx, dppo_phase_lanes, ft_cfg))
     if "speedtuning" in args.method:
         phases.append(_speedtuning_phase(ctx, [("speedtuning", s) for s in range(args.seeds)]))
-    lanes, curves, timings = [], [], {}
+    lanes, curves = [], []
     for phase in phases:
         phase_curves, phase_timings = _fine_tune(ctx, phase)
         lanes += phase.lanes
         curves += phase_curves
         timings.update({f"{phase.name}/{k}": v for k, v in phase_timings.items()})
 
+    timings["total_s"] = time.perf_counter() - started  # this call's: a resumed run's starts at its resume
     runs = {m: [] for m in args.method}
     reference = _reference_time(lanes, curves)
     for (method, seed), curve in zip(lanes, curves):

@@ -47,7 +47,8 @@ def test_outputs_are_written(tiny_run):
     assert json.load(open(root / "out" / "config.json"))["args"]["iterations"] == 8
     assert curve[-1]["env_steps"] > curve[1]["env_steps"] > 0
     timings = results["timings"]
-    assert timings["dppo/pretrain_s"] > 0 and timings["dppo/finetune_s"] > 0
+    assert timings["dppo/pretrain_s"] > 0 and timings["dppo/finetune_s"] > 0 and timings["demos_s"] > 0
+    assert timings["total_s"] > timings["demos_s"] + timings["dppo/pretrain_s"] + timings["dppo/finetune_s"]
     assert f"dppo/finetune {timings['dppo/finetune_s']:.0f} s" in open(root / "out" / "summary.md").read()
 
 
