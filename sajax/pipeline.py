@@ -421,10 +421,11 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
         return jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(phase.keys)
 
     if fresh:
-        placed = jax.tree.map(lambda x, s: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=s, weak_type=x.weak_type),
-                              like, shardings)
-        programs = [(phase.evaluate, (placed, evaluation_keys(0))), (iterate, (placed,))]
-        compiling = compile_ahead(programs) if compiles_ahead() else []
+        compiling = []
+        if compiles_ahead():
+            placed = jax.tree.map(lambda x, s: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=s, weak_type=x.weak_type),
+                                  like, shardings)
+            compiling = compile_ahead([(phase.evaluate, (placed, evaluation_keys(0))), (iterate, (placed,))])
         state, timings = phase.start()
         for thread in compiling:
             thread.join()
