@@ -204,8 +204,8 @@ LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "di
 def run(task: Task, args: Args, resume: bool = False) -> dict:
     """Runs every (method, seed) lane of ``args`` and writes the outputs under ``args.out``.
 
-    Checkpoints go to ``args.out/checkpoints``: pre-training after every jitted call, fine-tuning at every
-    evaluation point. ``resume`` continues from the latest of them (the CLI's ``--resume DIR``).
+    Checkpoints go to ``args.out/checkpoints``: pre-training every 30 s and after its last call, fine-tuning
+    at every evaluation point. ``resume`` continues from the latest of them (the CLI's ``--resume DIR``).
     """
     started = time.perf_counter()
     args.validate()

@@ -114,11 +114,15 @@ def make_pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset
 
 def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, keys: jax.Array, v_lo: jax.Array,
              v_hi: jax.Array, *, row_tempo: jax.Array | None = None, progress: bool = True,
-             checkpointer: Checkpointer | None = None, mesh: Mesh | None = None) -> tuple[PretrainState, list[dict]]:
+             checkpointer: Checkpointer | None = None, checkpoint_every_s: float = 30.0,
+             mesh: Mesh | None = None) -> tuple[PretrainState, list[dict]]:
     """Pre-trains one lane per key (S,) with its tempo range (S,), vmapped; returns the stacked states and a log.
 
     ``row_tempo`` (S, N): per-frame tempo factors of each lane (ones when omitted).
-    With a ``checkpointer`` the state is saved after every jitted call and a run resumes from the latest one.
+    With a ``checkpointer`` the state is saved after the first jitted call that ends ``checkpoint_every_s``
+    seconds or more after the last save (0: after every call), and after the last call; a run resumes from
+    the latest one. A crash loses at most that much pre-training; saving after every call costs more than it
+    keeps: one save of Square's 8 lanes (86 MB) took 0.22-0.32 s on a 2-core CPU, 200 saves per 100K steps.
     With a ``mesh`` the lanes are split over its "seed" axis (the dataset is replicated).
     """
     from tqdm.auto import tqdm
@@ -141,6 +145,7 @@ def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, key
                       donate_argnums=0)
     calls = -(-cfg.steps // cfg.steps_per_call)
     bar = tqdm(range(done, calls), desc=f"pre-train x{keys.shape[0]}", disable=not progress, initial=done, total=calls)
+    last_save = time.perf_counter()
     for call in bar:
         start = time.perf_counter()
         state, metrics = run(state)
@@ -148,6 +153,7 @@ def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, key
         bar.set_postfix(loss=f"{loss.mean():.4f}")
         log.append({"step": (call + 1) * cfg.steps_per_call, "losses/eps": loss.tolist(),
                     "time_s": time.perf_counter() - start})
-        if checkpointer is not None:
+        if checkpointer is not None and (call + 1 == calls or time.perf_counter() - last_save >= checkpoint_every_s):
             checkpointer.save(call + 1, state, {"log": log})
+            last_save = time.perf_counter()
     return state, log

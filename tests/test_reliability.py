@@ -73,7 +73,7 @@ def test_pretraining_resumes_bitwise(tmp_path):
     cfg = pretrain.PretrainConfig(steps=40, steps_per_call=20, batch_size=16)
     keys, lo, hi = jax.random.split(jax.random.key(0), 2), jnp.ones(2), jnp.asarray([1.0, 3.0])
     full, _ = pretrain.pretrain(cfg, SPEC, ds, keys, lo, hi, progress=False,
-                                checkpointer=Checkpointer(str(tmp_path / "a")))
+                                checkpointer=Checkpointer(str(tmp_path / "a")), checkpoint_every_s=0)
     # a crash after the first call: keep only that checkpoint, then resume
     shutil.copytree(tmp_path / "a" / "1", tmp_path / "b" / "1")  # checkpoints are numbered by jitted call
     resumed, log = pretrain.pretrain(cfg, SPEC, ds, keys, lo, hi, progress=False,
@@ -81,6 +81,17 @@ def test_pretraining_resumes_bitwise(tmp_path):
     assert [row["step"] for row in log] == [20, 40]
     for a, b in zip(jax.tree.leaves(full.ema_params), jax.tree.leaves(resumed.ema_params)):
         np.testing.assert_array_equal(a, b)
+
+
+def test_pretraining_saves_on_its_interval_and_after_the_last_call(tmp_path):
+    ds = data.ChunkDataset.from_demos(maze.make_demos(3, progress=False))
+    cfg = pretrain.PretrainConfig(steps=60, steps_per_call=20, batch_size=16)
+    keys, ones = jax.random.split(jax.random.key(0), 2), jnp.ones(2)
+    for every_s, saved in ((3600, ["3"]), (0, ["2", "3"])):  # the manager keeps the latest two
+        out = tmp_path / str(every_s)
+        pretrain.pretrain(cfg, SPEC, ds, keys, ones, ones, progress=False, checkpointer=Checkpointer(str(out)),
+                          checkpoint_every_s=every_s)
+        assert sorted(os.listdir(out)) == saved
 
 
 def load_task():
