@@ -22,6 +22,7 @@ import argparse
 import dataclasses
 import functools
 import os
+import tempfile
 import time
 from typing import Callable, Sequence
 
@@ -32,6 +33,7 @@ import numpy as np
 import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import rotations
 from sajax import data, dppo, pipeline, pretrain, report
+from sajax.checkpoint import Checkpointer
 from sajax.io import write_json
 from sajax.policy import PolicySpec
 from sajax.rollout import Normalisers, collect
@@ -130,8 +132,17 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
     keys = jax.random.split(jax.random.key(0), seeds)
     ones = jnp.ones(seeds)
     state = jax.jit(jax.vmap(init))(keys, ones, 3.0 * ones, jnp.ones((seeds, dataset.size)))
-    first, warm, _ = timed(jax.jit(jax.vmap(run)), state, repeats=repeats)
-    return {"seeds": seeds, "compile_s": first - warm, "grad_steps_per_s_per_seed": cfg.steps_per_call / warm}
+    first, warm, (state, _) = timed(jax.jit(jax.vmap(run)), state, repeats=repeats)
+    with tempfile.TemporaryDirectory() as directory:  # what one of pre-training's checkpoints costs
+        checkpointer = Checkpointer(directory)
+        saves = []
+        for step in range(2):  # the first one also sets orbax up
+            start = time.perf_counter()
+            checkpointer.save(step, state, {})
+            saves.append(time.perf_counter() - start)
+        checkpointer.close()
+    return {"seeds": seeds, "compile_s": first - warm, "grad_steps_per_s_per_seed": cfg.steps_per_call / warm,
+            "save_s": saves[-1]}
 
 
 def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_points: int | None = None,
@@ -158,7 +169,7 @@ def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_poi
 HEADERS = {"env": "env control steps/s (compile s), robot scenes also | raw physics control steps/s, env / raw",
            "dppo": "DPPO loop, {denoiser} denoiser: env steps/s (iteration s = rollout s + update s, compile s, "
                    "updates / iteration)",
-           "pretrain": "pre-training, {denoiser} denoiser: grad steps/s per seed (compile s)"}
+           "pretrain": "pre-training, {denoiser} denoiser: grad steps/s per seed (compile s, one checkpoint's save s)"}
 
 
 def format_row(key: str, r: dict) -> str:
@@ -169,7 +180,7 @@ def format_row(key: str, r: dict) -> str:
     if key.startswith("dppo_"):
         return (f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f} = {r['rollout_s']:.3f}"
                 f" + {r['update_s']:.3f}, {r['compile_s']:.1f}, {r['updates_per_iteration']})")
-    return f"  x{r['seeds']} seeds  {r['grad_steps_per_s_per_seed']:>12,.0f}  ({r['compile_s']:.1f})"
+    return f"  x{r['seeds']} seeds  {r['grad_steps_per_s_per_seed']:>12,.0f}  ({r['compile_s']:.1f}, {r['save_s']:.2f})"
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -223,7 +234,8 @@ def plot(path: str, results: dict) -> None:
                 ax.plot(*zip(*points), marker="o", label=label)
         ax.set(xscale="log", yscale="log", xlabel="parallel envs", title=name)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8)
+        if ax.lines:  # a run of pre-training rows alone has nothing to plot
+            ax.legend(fontsize=8)
     axes[0][0].set_ylabel("control steps / s")
     fig.suptitle(f"sajax throughput\n{results['device']}, jax {results['jax']}, MJX impl {results.get('impl', 'jax')}",
                  fontsize=10)  # 2 lines: one panel is narrow
