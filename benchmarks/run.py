@@ -9,7 +9,7 @@
 
 Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
 the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
-iteration does at most 100 updates at any env count (both reported). The DPPO row also times the rollout
+iteration does at most 100 updates at any env count (both reported); at CPU sizes it shrinks to an iteration. The DPPO row also times the rollout
 alone (physics and the denoising passes), so that the rest of the iteration (GAE, log-probs and the updates)
 is its difference. Compile time is measured apart from run time (first call vs warm calls). Robot tasks
 also report the raw MJX physics of the same scene (``Panda.raw_physics_step``: ``mjx.step`` x substeps, the
@@ -100,7 +100,8 @@ def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int
 def dppo_loop(task: pipeline.Task, spec, env, norms, num_envs: int, repeats: int = 2) -> dict:
     cfg = dataclasses.replace(task.dppo, num_envs=num_envs)
     pairs = num_envs * cfg.steps_per_iter * spec.finetuned_steps
-    cfg = dataclasses.replace(cfg, minibatch_size=max(cfg.minibatch_size, pairs // 10))
+    # at most 100 updates per iteration at any size, and no minibatch larger than an iteration (CPU sizes)
+    cfg = dataclasses.replace(cfg, minibatch_size=min(max(cfg.minibatch_size, pairs // 10), pairs))
     init, iterate = dppo.make_finetune(cfg, spec, env, norms)
     state = jax.jit(init)(jax.random.key(0), spec.init(jax.random.key(1)))
     first, warm, _ = timed(jax.jit(iterate), state, repeats=repeats)
