@@ -9,11 +9,12 @@
 
 Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
 the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
-iteration does at most 100 updates at any env count (both reported); at CPU sizes it shrinks to an iteration. The DPPO row also times the rollout
-alone (physics and the denoising passes), so that the rest of the iteration (GAE, log-probs and the updates)
-is its difference. Compile time is measured apart from run time (first call vs warm calls). Robot tasks
-also report the raw MJX physics of the same scene (``Panda.raw_physics_step``: ``mjx.step`` x substeps, the
-arm held up by its bias forces): the ceiling their env step can approach.
+iteration does at most 100 updates at any env count (both reported); at CPU sizes it shrinks to an
+iteration. The DPPO row also times the rollout alone (physics and the denoising passes), so that the rest
+of the iteration (GAE, log-probs and the updates) is its difference. Compile time is measured apart from
+run time (first call vs warm calls). Robot tasks also report the raw MJX physics of the same scene
+(``Panda.raw_physics_step``: ``mjx.step`` x substeps, the arm held up by its bias forces): the ceiling
+their env step can approach.
 """
 
 from __future__ import annotations
@@ -136,14 +137,15 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
     first, warm, (state, _) = timed(jax.jit(jax.vmap(run)), state, repeats=repeats)
     with tempfile.TemporaryDirectory() as directory:  # what one of pre-training's checkpoints costs
         checkpointer = Checkpointer(directory)
-        saves = []
-        for step in range(2):  # the first one also sets orbax up
-            start = time.perf_counter()
+        checkpointer.save(0, state, {})  # the first save also sets orbax up
+        start = time.perf_counter()
+        for step in range(1, 4):  # one save's time varies by 2x on a CPU's disk
             checkpointer.save(step, state, {})
-            saves.append(time.perf_counter() - start)
+        save_s = (time.perf_counter() - start) / 3
         checkpointer.close()
+    state_mb = sum(x.nbytes for x in jax.tree.leaves(state) if not jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)) / 1e6
     return {"seeds": seeds, "compile_s": first - warm, "grad_steps_per_s_per_seed": cfg.steps_per_call / warm,
-            "save_s": saves[-1]}
+            "save_s": save_s, "state_mb": state_mb}
 
 
 def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_points: int | None = None,
@@ -170,7 +172,8 @@ def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_poi
 HEADERS = {"env": "env control steps/s (compile s), robot scenes also | raw physics control steps/s, env / raw",
            "dppo": "DPPO loop, {denoiser} denoiser: env steps/s (iteration s = rollout s + update s, compile s, "
                    "updates / iteration)",
-           "pretrain": "pre-training, {denoiser} denoiser: grad steps/s per seed (compile s, one checkpoint's save s)"}
+           "pretrain": "pre-training, {denoiser} denoiser: grad steps/s per seed (compile s, one checkpoint's save s "
+                       "and MB)"}
 
 
 def format_row(key: str, r: dict) -> str:
@@ -181,7 +184,8 @@ def format_row(key: str, r: dict) -> str:
     if key.startswith("dppo_"):
         return (f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f} = {r['rollout_s']:.3f}"
                 f" + {r['update_s']:.3f}, {r['compile_s']:.1f}, {r['updates_per_iteration']})")
-    return f"  x{r['seeds']} seeds  {r['grad_steps_per_s_per_seed']:>12,.0f}  ({r['compile_s']:.1f}, {r['save_s']:.2f})"
+    return (f"  x{r['seeds']} seeds  {r['grad_steps_per_s_per_seed']:>12,.0f}  ({r['compile_s']:.1f}, "
+            f"{r['save_s']:.2f} s {r['state_mb']:.0f} MB)")
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -122,7 +122,7 @@ def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, key
     With a ``checkpointer`` the state is saved after the first jitted call that ends ``checkpoint_every_s``
     seconds or more after the last save (0: after every call), and after the last call; a run resumes from
     the latest one. A crash loses at most that much pre-training; saving after every call costs more than it
-    keeps: one save of Square's 8 lanes (86 MB) took 0.22-0.32 s on a 2-core CPU, 200 saves per 100K steps.
+    keeps: one save of Square's 4 seeds (42 MB) takes about 0.5 s on a 2-core CPU, 200 saves per 100K steps.
     With a ``mesh`` the lanes are split over its "seed" axis (the dataset is replicated).
     """
     from tqdm.auto import tqdm

@@ -18,7 +18,7 @@ def test_maze_benchmark_writes_json_and_plot(tmp_path, capsys):
     assert all(r["env_steps_per_s"] > 0 and r["updates_per_iteration"] >= 1 for r in maze["dppo_mlp"])
     assert all(r["rollout_s"] > 0 and "update_s" in r for r in maze["dppo_mlp"])  # the iteration's split
     assert [r["seeds"] for r in maze["pretrain_mlp"]] == [1, 4]
-    assert all(r["save_s"] > 0 for r in maze["pretrain_mlp"])  # what a pre-training checkpoint costs
+    assert all(r["save_s"] > 0 and r["state_mb"] > 0 for r in maze["pretrain_mlp"])  # what a checkpoint costs
     assert os.path.getsize(tmp_path / "bench.png") > 0
     # every row is printed as it is measured (a time-capped GPU run keeps its table): 2 + 2 sizes, 2 seed counts
     printed = capsys.readouterr().out.splitlines()
