@@ -427,8 +427,11 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
                                   like, shardings)
             compiling = compile_ahead([(phase.evaluate, (placed, evaluation_keys(0))), (iterate, (placed,))])
         state, timings = phase.start()
+        waiting = time.perf_counter()
         for thread in compiling:
             thread.join()
+        if compiling:  # > 0 where the compiles, not pre-training, were the wait: what starting them sooner would save
+            timings["compile_wait_s"] = time.perf_counter() - waiting
         first = 1
     else:  # resume: the state holds the frozen pre-trained params; the normalisers come saved
         done, saved, meta = checkpointer.restore({"state": phase.like(), "normalisers": ctx.norms})

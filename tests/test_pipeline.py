@@ -155,10 +155,13 @@ def test_compiling_ahead_changes_no_result(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     task = maze_task()
     task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=200), iterations=2)
-    runs = {}
+    runs, timings = {}, {}
     for ahead in (False, True):
         monkeypatch.setattr(pipeline, "compiles_ahead", lambda ahead=ahead: ahead)
         args = pipeline.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=20, demos=10,
                              out=str(tmp_path / f"ahead_{ahead}"), progress=False)
-        runs[ahead] = pipeline.run(task, args)["runs"]
+        results = pipeline.run(task, args)
+        runs[ahead], timings[ahead] = results["runs"], results["timings"]
     assert runs[True] == runs[False]
+    # the wait for the background compiles after pre-training is reported where they ran, and only there
+    assert timings[True]["dppo/compile_wait_s"] >= 0 and "dppo/compile_wait_s" not in timings[False]
