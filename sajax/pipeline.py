@@ -108,6 +108,8 @@ class Args:
     resume: str | None = None
     """continue the run in this directory from its latest checkpoint, with its saved settings
     (only --iterations, --eval-every and --no-progress may change)"""
+    demos_only: bool = False
+    """make the demo file this run would read (if missing) and stop: e.g. on a CPU, to carry it to a GPU host"""
 
     def validate(self) -> None:
         """Raises InputError on values no run can use (called by ``run``, so the CLI reports one line)."""
@@ -172,6 +174,17 @@ def smoke_sized(task: Task) -> Task:
         dppo=dataclasses.replace(task.dppo, num_envs=4, steps_per_iter=2, minibatch_size=32, epochs=1))
 
 
+def sized(task: Task, args: Args) -> tuple[Task, Args]:
+    """``task`` with ``args``' physics, and both at the CPU sizes of ``--smoke`` where it is set."""
+    args.validate()
+    task = with_physics(task, args.timestep, args.max_contact_points, args.impl, most_envs_per_call(task, args))
+    if args.smoke:
+        # the sizes come from smoke_sized(task): unset the flags that would override them
+        task, args = smoke_sized(task), dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4,
+                                                            demos=None, pretrain_steps=None, num_envs=None, denoiser=None)
+    return task, args
+
+
 def default_demo_file(task: Task, args: Args) -> str:
     """runs/demos/<task>.hdf5; <task>_dt<timestep>.hdf5 for demos made under another physics timestep (a
     contact cap changes nothing while it is exact, so its demos are shared); a --smoke run's few demos go
@@ -208,12 +221,7 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     at every evaluation point. ``resume`` continues from the latest of them (the CLI's ``--resume DIR``).
     """
     started = time.perf_counter()
-    args.validate()
-    task = with_physics(task, args.timestep, args.max_contact_points, args.impl, most_envs_per_call(task, args))
-    if args.smoke:
-        # the sizes come from smoke_sized(task): unset the flags that would override them
-        task, args = smoke_sized(task), dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4,
-                                                            demos=None, pretrain_steps=None, num_envs=None, denoiser=None)
+    task, args = sized(task, args)
     if args.iterations is None:
         args = dataclasses.replace(args, iterations=task.iterations)  # config.json saves the number
     checkpoints = os.path.join(args.out, "checkpoints")
@@ -556,11 +564,18 @@ def load_task(path: str) -> Task:
 
 
 def main(task: Task, argv: Sequence[str] | None = None) -> dict:
-    """The command line of an experiment file: parses ``Args`` with tyro and runs the task."""
+    """The command line of an experiment file: parses ``Args`` with tyro and runs the task; returns the run's
+    results (``--demos-only``: the demo file's path and its number of demos)."""
     import tyro
 
     try:
         args = tyro.cli(Args, args=argv, description=f"SpeedAug / DPPO on {task.name}")
+        if args.demos_only:
+            task, args = sized(task, args)
+            demos = load_or_make_demos(task, args)
+            path = args.demo_file or default_demo_file(task, args)
+            print(f"{len(demos)} demos in {path}")
+            return {"demo_file": path, "demos": len(demos)}
         resume = bool(args.resume)
         if resume:
             args = resumed_args(args)

@@ -10,7 +10,7 @@ from conftest import experiment_task, maze_task
 
 import sajax  # noqa: F401
 from envs import maze
-from sajax import pipeline
+from sajax import data, pipeline
 from sajax.errors import InputError
 
 
@@ -69,6 +69,14 @@ def test_bad_arguments_fail_early():
         pipeline.Args(iterations=0).validate()
     with pytest.raises(ValueError, match="give each method once"):
         pipeline.Args(method=("speedaug", "speedaug")).validate()
+
+
+def test_demos_only_makes_the_demo_file_and_stops(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    made = pipeline.main(maze_task(), ["--demos-only", "--demos", "6", "--out", "out", "--no-progress"])
+    assert made == {"demo_file": os.path.join("runs", "demos", "maze.hdf5"), "demos": 6}
+    assert len(data.load_demos(made["demo_file"], maze_task().obs_keys)) == 6
+    assert not os.path.exists("out")  # no run started
 
 
 def test_minibatch_larger_than_an_iteration_is_rejected():
