@@ -208,6 +208,12 @@ def load_or_make_demos(task: Task, args: Args) -> list:
     return demos
 
 
+def make_demo_file(task: Task, args: Args) -> dict:
+    """``--demos-only``: the demo file ``args``' run would read, made if missing; its path and number of demos."""
+    task, args = sized(task, args)
+    return {"demo_file": args.demo_file or default_demo_file(task, args), "demos": len(load_or_make_demos(task, args))}
+
+
 LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",
               "execution_time", "path_length", "train/success_rate", "train/episode_length", "losses/pg", "losses/v",
               "diag/approx_kl", "diag/clipfrac", "diag/explained_variance", "train/updates_per_env_step",
@@ -571,11 +577,9 @@ def main(task: Task, argv: Sequence[str] | None = None) -> dict:
     try:
         args = tyro.cli(Args, args=argv, description=f"SpeedAug / DPPO on {task.name}")
         if args.demos_only:
-            task, args = sized(task, args)
-            demos = load_or_make_demos(task, args)
-            path = args.demo_file or default_demo_file(task, args)
-            print(f"{len(demos)} demos in {path}")
-            return {"demo_file": path, "demos": len(demos)}
+            made = make_demo_file(task, args)
+            print(f"{made['demos']} demos in {made['demo_file']}")
+            return made
         resume = bool(args.resume)
         if resume:
             args = resumed_args(args)
