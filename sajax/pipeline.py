@@ -193,9 +193,14 @@ def default_demo_file(task: Task, args: Args) -> str:
     return os.path.join("runs", "demos", f"{task.name}{suffix}.hdf5")
 
 
+def demo_file(task: Task, args: Args) -> str:
+    """The demo file a run reads: ``--demo-file``, else ``default_demo_file``."""
+    return args.demo_file or default_demo_file(task, args)
+
+
 def load_or_make_demos(task: Task, args: Args) -> list:
     """``task`` must have ``args``' physics already (``with_physics``): missing demos are made in its env."""
-    path = args.demo_file or default_demo_file(task, args)
+    path = demo_file(task, args)
     env = task.make_env()
     if not os.path.exists(path) and args.demo_file is None:
         demos = task.make_demos(env, args.demos or task.num_demos, 0)
@@ -211,7 +216,7 @@ def load_or_make_demos(task: Task, args: Args) -> list:
 def make_demo_file(task: Task, args: Args) -> dict:
     """``--demos-only``: the demo file ``args``' run would read, made if missing; its path and number of demos."""
     task, args = sized(task, args)
-    return {"demo_file": args.demo_file or default_demo_file(task, args), "demos": len(load_or_make_demos(task, args))}
+    return {"demo_file": demo_file(task, args), "demos": len(load_or_make_demos(task, args))}
 
 
 LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",
