@@ -188,7 +188,7 @@ def format_row(key: str, r: dict) -> str:
             f"{r['save_s']:.2f} s {r['state_mb']:.0f} MB)")
 
 
-def main(argv: list[str] | None = None) -> dict:
+def arg_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", default=list(BENCH), choices=list(BENCH))
     parser.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 16384])
@@ -203,7 +203,11 @@ def main(argv: list[str] | None = None) -> dict:
                         help="robot scenes: the MJX implementation that steps the physics (warp: MuJoCo Warp, needs "
                              "warp-lang; env step and raw physics both through it)")
     parser.add_argument("--out", default="runs/bench.json", help="the JSON; the plot goes beside it (.png)")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = arg_parser().parse_args(argv)
     device = jax.devices()[0]
     results = {"device": getattr(device, "device_kind", str(device)), "platform": device.platform,
                "jax": jax.__version__, "max_contact_points": args.max_contact_points, "timestep": args.timestep,

@@ -2,9 +2,15 @@
 
 import json
 import os
+import shlex
+import subprocess
+import sys
 
 import pytest
-from conftest import script
+import tyro
+from conftest import ROOT, script
+
+from sajax.pipeline import Args
 
 
 @pytest.mark.slow
@@ -52,3 +58,21 @@ def test_impl_option_reaches_the_benchmarked_scene():
                                    impl="warp")
     backend = measure.args[0].robot.backend
     assert backend.impl == "warp" and backend.worlds == 4
+
+
+@pytest.mark.parametrize("plan", ["full", "mid", "small"])
+def test_gpu_job_stages_are_command_lines_their_scripts_accept(plan, tmp_path):
+    """benchmarks/gpu_job.sh (DRY=1 prints each stage's command): the plan's stages, each one parsed by its script."""
+    job = subprocess.run(["bash", "benchmarks/gpu_job.sh", "run", plan, str(tmp_path)], capture_output=True, text=True,
+                         cwd=ROOT, env={**os.environ, "DRY": "1", "PYTHON": sys.executable}, check=True)
+    stages = [line.split()[0] for line in open(tmp_path / "stages.txt")]
+    square_run = {"full": ["square_full"], "mid": ["square_10it"], "small": []}[plan]  # warp: in the dev extras
+    assert stages == ["can_dppo_1k", "pretrain_square", *square_run, "square_unet_1k"]
+    commands = [shlex.split(line)[1:] for line in job.stdout.splitlines() if line.startswith(sys.executable)]
+    assert len(commands) == len(stages)
+    for path, *argv in commands:
+        if path == "benchmarks/run.py":
+            script(path).arg_parser().parse_args(argv)  # exits (SystemExit) on a flag it does not take
+        else:
+            assert path == "experiments/square_dppo.py"
+            assert tyro.cli(Args, args=argv).iterations == (10 if plan == "mid" else None)

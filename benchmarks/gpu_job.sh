@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# The GPU measurements issue 9 still lacks, as one job of stages under time caps (docs/PERFORMANCE.md).
+#   bash benchmarks/gpu_job.sh run PLAN DIR           # the stages in order; each one's rc and seconds go to DIR/stages.txt
+#   bash benchmarks/gpu_job.sh start                  # on a lent host: `run` in its own process session, into /tmp/gj/out
+#   bash benchmarks/gpu_job.sh fetch SECONDS [PLAN]   # a later call: wait for it, packing its results into $OUT/gj.tgz
+# PLAN follows the device time left after the start: full (Can's DPPO row, Square's pre-training row, the whole
+# Square run on Warp, Square's U-Net DPPO row: 1,300 s or more), mid (the Square run cut to 10 iterations: 900-1,300 s),
+# small (the three rows: below). `start` leaves it open and the job reads it from /tmp/gj/plan after its first
+# stage, so the call after the start chooses it from the time left then. The Square run needs warp (warp_parts.sh)
+# and reads runs/demos/square_dt0.005.hdf5 if there (`fetch` hands the job the carried demo files). DRY=1: print the
+# stages' commands instead (tests/test_benchmarks.py parses them).
+set -uo pipefail
+PY=${PYTHON:-python3}
+GJ=/tmp/gj
+
+stage() {  # stage NAME CAP COMMAND...: run COMMAND under a CAP-second timeout, its output in $dir/NAME.log
+  local name=$1 cap=$2 start; shift 2
+  start=$(date +%s)
+  echo "== $name, cap $cap s, from $(date -u +%T)"
+  if [ -n "${DRY:-}" ]; then echo "$*"; else timeout "$cap" "$@" > "$dir/$name.log" 2>&1; fi
+  echo "$name rc=$? s=$(( $(date +%s) - start ))" | tee -a "$dir/stages.txt"
+}
+
+run() {  # run PLAN DIR (PLAN empty: read it from $GJ/plan once the first stage is done)
+  local plan=$1 bench="benchmarks/run.py --denoisers"
+  dir=$2; mkdir -p "$dir"
+  local square=(experiments/square_dppo.py --seeds 4 --impl warp --timestep 0.005 --no-progress)
+  stage can_dppo_1k 180 "$PY" $bench mlp --tasks can --envs 1024 --skip env raw pretrain --out "$dir/can_dppo_1k.json"
+  for _ in $(seq 60); do [ -n "$plan" ] && break; plan=$(cat "$GJ/plan" 2>/dev/null); sleep 2; done
+  echo "plan: ${plan:=small}"
+  stage pretrain_square 120 "$PY" $bench mlp --tasks square --skip env raw dppo --out "$dir/pretrain_square.json"
+  if [ "$plan" != small ] && ! "$PY" -c "import warp" 2>/dev/null; then echo "no warp: the Square run is left out"
+  elif [ "$plan" = full ]; then stage square_full 1100 "$PY" "${square[@]}" --eval-every 30 --out "$dir/square_full"
+  elif [ "$plan" = mid ]; then
+    stage square_10it 330 "$PY" "${square[@]}" --iterations 10 --eval-every 10 --out "$dir/square_10it"
+  fi
+  stage square_unet_1k 150 "$PY" $bench unet --tasks square --envs 1024 --skip env raw pretrain --out "$dir/square_unet_1k.json"
+  date -u +%T > "$dir/done"
+}
+
+start() {  # a copy of the repo that later calls' transfers leave alone, the job started on it
+  rm -rf "$GJ" && mkdir -p "$GJ/repo" "$GJ/out"
+  tar --exclude=./.wx --exclude=./.whl --exclude=./.venv --exclude=./.git --exclude=./runs -cf - . | tar -xf - -C "$GJ/repo"
+  date +%s > "$GJ/t0"
+  nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee "$GJ/out/gpu.txt"
+  (cd "$GJ/repo" && PYTHONPATH="/tmp/site:$GJ/repo" setsid nohup bash benchmarks/gpu_job.sh run "" "$GJ/out" \
+    > "$GJ/out/job.log" 2>&1 < /dev/null &)
+  sleep 5; cat "$GJ/out/job.log"
+}
+
+pack() {  # the small result files and the logs' tails, into $OUT/gj.tgz (replaced whole, so a cut call leaves a good one)
+  rm -rf "$GJ/pack" && mkdir -p "$GJ/pack"
+  (cd "$GJ/out" && find . -type f \( -name '*.json' -o -name '*.md' -o -name '*.csv' -o -name '*.txt' \) -size -5M \
+    -exec cp --parents {} "$GJ/pack/" \;)
+  for log in "$GJ"/out/*.log; do [ -f "$log" ] && tail -c 100000 "$log" > "$GJ/pack/$(basename "$log")"; done
+  tar -czf "$OUT/gj.tgz.part" -C "$GJ/pack" . && mv "$OUT/gj.tgz.part" "$OUT/gj.tgz"
+}
+
+fetch() {  # fetch SECONDS [PLAN]
+  local limit=$1 since; since=$(date +%s)
+  [ -n "${2:-}" ] && echo "$2" > "$GJ/plan"
+  ls runs/demos/*.hdf5 > /dev/null 2>&1 && mkdir -p "$GJ/repo/runs/demos" && cp -n runs/demos/*.hdf5 "$GJ/repo/runs/demos/"
+  while pack && [ ! -f "$GJ/out/done" ] && (( $(date +%s) - since < limit )); do sleep 15; done
+  echo "$(( $(date +%s) - $(cat "$GJ/t0") )) s since the start"; cat "$GJ/out/stages.txt" 2>/dev/null
+  for log in "$GJ"/out/*.log; do echo "--- $log"; tail -c 600 "$log" | tr '\r' '\n' | tail -4; done
+}
+
+case "${1:-}" in
+  run) run "${2:-}" "${3:?usage: $0 run PLAN DIR}" ;;
+  start) start ;;
+  fetch) fetch "${2:?usage: $0 fetch SECONDS [PLAN]}" "${3:-}" ;;
+  *) echo "usage: $0 run PLAN DIR | start | fetch SECONDS [PLAN]" >&2; exit 2 ;;
+esac
