@@ -170,6 +170,6 @@ def test_compiling_ahead_changes_no_result(tmp_path, monkeypatch):
                              out=str(tmp_path / f"ahead_{ahead}"), progress=False)
         results = pipeline.run(task, args)
         runs[ahead], timings[ahead] = results["runs"], results["timings"]
-    assert runs[True] == runs[False]
+    np.testing.assert_equal(runs[True], runs[False])  # NaN as NaN: an evaluation without a success has no mean time
     # the wait for the background compiles after pre-training is reported where they ran, and only there
     assert timings[True]["dppo/compile_wait_s"] >= 0 and "dppo/compile_wait_s" not in timings[False]
