@@ -22,19 +22,19 @@ stage() {  # stage NAME CAP COMMAND...: run COMMAND under a CAP-second timeout, 
 }
 
 run() {  # run PLAN DIR (PLAN empty: read it from $GJ/plan once the first stage is done)
-  local plan=$1 bench="benchmarks/run.py --denoisers"
+  local plan=$1 bench=benchmarks/run.py
   dir=$2; mkdir -p "$dir"
   local square=(experiments/square_dppo.py --seeds 4 --impl warp --timestep 0.005 --no-progress)
-  stage can_dppo_1k 180 "$PY" $bench mlp --tasks can --envs 1024 --skip env raw pretrain --out "$dir/can_dppo_1k.json"
+  stage can_dppo_1k 180 "$PY" $bench --tasks can --denoisers mlp --envs 1024 --skip env raw pretrain --out "$dir/can_dppo_1k.json"
   for _ in $(seq 60); do [ -n "$plan" ] && break; plan=$(cat "$GJ/plan" 2>/dev/null); sleep 2; done
   echo "plan: ${plan:=small}"
-  stage pretrain_square 120 "$PY" $bench mlp --tasks square --skip env raw dppo --out "$dir/pretrain_square.json"
+  stage pretrain_square 120 "$PY" $bench --tasks square --denoisers mlp --skip env raw dppo --out "$dir/pretrain_square.json"
   if [ "$plan" != small ] && ! "$PY" -c "import warp" 2>/dev/null; then echo "no warp: the Square run is left out"
   elif [ "$plan" = full ]; then stage square_full 1100 "$PY" "${square[@]}" --eval-every 30 --out "$dir/square_full"
   elif [ "$plan" = mid ]; then
     stage square_10it 330 "$PY" "${square[@]}" --iterations 10 --eval-every 10 --out "$dir/square_10it"
   fi
-  stage square_unet_1k 150 "$PY" $bench unet --tasks square --envs 1024 --skip env raw pretrain --out "$dir/square_unet_1k.json"
+  stage square_unet_1k 150 "$PY" $bench --tasks square --denoisers unet --envs 1024 --skip env raw pretrain --out "$dir/square_unet_1k.json"
   date -u +%T > "$dir/done"
 }
 
