@@ -13,6 +13,10 @@ set -uo pipefail
 PY=${PYTHON:-python3}
 GJ=/tmp/gj
 
+known_plan() {  # known_plan PLAN: fail on a typo, which would otherwise leave the Square run out unsaid
+  case $1 in full|mid|small) ;; *) echo "unknown plan '$1' (full, mid or small)" >&2; return 2 ;; esac
+}
+
 stage() {  # stage NAME CAP COMMAND...: run COMMAND under a CAP-second timeout, its output in $dir/NAME.log
   local name=$1 cap=$2 start; shift 2
   start=$(date +%s)
@@ -23,11 +27,12 @@ stage() {  # stage NAME CAP COMMAND...: run COMMAND under a CAP-second timeout, 
 
 run() {  # run PLAN DIR (PLAN empty: read it from $GJ/plan once the first stage is done)
   local plan=$1 bench=benchmarks/run.py
+  [ -z "$plan" ] || known_plan "$plan" || return
   dir=$2; mkdir -p "$dir"
   local square=(experiments/square_dppo.py --seeds 4 --impl warp --timestep 0.005 --no-progress)
   stage can_dppo_1k 180 "$PY" $bench --tasks can --denoisers mlp --envs 1024 --skip env raw pretrain --out "$dir/can_dppo_1k.json"
   for _ in $(seq 60); do [ -n "$plan" ] && break; plan=$(cat "$GJ/plan" 2>/dev/null); sleep 2; done
-  echo "plan: ${plan:=small}"
+  echo "plan: ${plan:=small}"; known_plan "$plan" || plan=small
   stage pretrain_square 120 "$PY" $bench --tasks square --denoisers mlp --skip env raw dppo --out "$dir/pretrain_square.json"
   if [ "$plan" != small ] && ! "$PY" -c "import warp" 2>/dev/null; then echo "no warp: the Square run is left out"
   elif [ "$plan" = full ]; then stage square_full 1100 "$PY" "${square[@]}" --eval-every 30 --out "$dir/square_full"
@@ -58,7 +63,7 @@ pack() {  # the small result files and the logs' tails, into $OUT/gj.tgz (replac
 
 fetch() {  # fetch SECONDS [PLAN]
   local limit=$1 since; since=$(date +%s)
-  [ -n "${2:-}" ] && echo "$2" > "$GJ/plan"
+  if [ -n "${2:-}" ]; then known_plan "$2" || return; echo "$2" > "$GJ/plan"; fi
   ls runs/demos/*.hdf5 > /dev/null 2>&1 && mkdir -p "$GJ/repo/runs/demos" && cp -n runs/demos/*.hdf5 "$GJ/repo/runs/demos/"
   while pack && [ ! -f "$GJ/out/done" ] && (( $(date +%s) - since < limit )); do sleep 15; done
   echo "$(( $(date +%s) - $(cat "$GJ/t0") )) s since the start"; cat "$GJ/out/stages.txt" 2>/dev/null

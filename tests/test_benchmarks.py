@@ -76,3 +76,9 @@ def test_gpu_job_stages_are_command_lines_their_scripts_accept(plan, tmp_path):
         else:
             assert path == "experiments/square_dppo.py"
             assert tyro.cli(Args, args=argv).iterations == (10 if plan == "mid" else None)
+
+
+def test_gpu_job_refuses_an_unknown_plan(tmp_path):
+    job = subprocess.run(["bash", "benchmarks/gpu_job.sh", "run", "ful", str(tmp_path / "out")], capture_output=True,
+                         text=True, cwd=ROOT, env={**os.environ, "DRY": "1"})
+    assert job.returncode == 2 and "unknown plan 'ful'" in job.stderr and not (tmp_path / "out").exists()
