@@ -20,14 +20,14 @@ def tiny_run(tmp_path_factory):
     cwd = os.getcwd()
     os.chdir(root)  # the default demo file goes under ./runs/demos
     try:
-        # Wide demo clearance: the pre-trained policy already succeeds, so 8 iterations show the speed-up alone
+        # Wide demo clearance: the pre-trained policy already succeeds, so the iterations show the speed-up alone
         # (at the default 0.08 the first iterations go to fixing clipped corners).
         wide = dataclasses.replace(maze.default_config(), demo_clearance=0.25)
         task = dataclasses.replace(maze_task(), make_env=lambda: maze.Maze(wide),
                                    make_demos=lambda env, num, seed: maze.make_demos(num, seed, env.cfg))
         # no --iterations: the task's default number runs (and config.json saves it)
-        task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=1500), iterations=8)
-        args = pipeline.Args(method=("noaccel",), seeds=1, eval_every=4, eval_episodes=100, demos=40,
+        task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=1500), iterations=24)
+        args = pipeline.Args(method=("noaccel",), seeds=1, eval_every=12, eval_episodes=100, demos=40,
                              out=str(root / "out"), progress=False)
         results = pipeline.run(task, args)
     finally:
@@ -43,8 +43,8 @@ def test_outputs_are_written(tiny_run):
     assert json.load(open(root / "out" / "results.json"))["runs"]["noaccel"][0]["seed"] == 0
     assert os.path.exists(root / "runs" / "demos" / "maze.hdf5")
     curve = results["runs"]["noaccel"][0]["curve"]
-    assert [p["iteration"] for p in curve] == [0, 4, 8]
-    assert json.load(open(root / "out" / "config.json"))["args"]["iterations"] == 8
+    assert [p["iteration"] for p in curve] == [0, 12, 24]
+    assert json.load(open(root / "out" / "config.json"))["args"]["iterations"] == 24
     assert curve[-1]["env_steps"] > curve[1]["env_steps"] > 0
     timings = results["timings"]
     assert timings["dppo/pretrain_s"] > 0 and timings["dppo/finetune_s"] > 0 and timings["demos_s"] > 0
@@ -54,12 +54,16 @@ def test_outputs_are_written(tiny_run):
 
 @pytest.mark.slow
 def test_fine_tuning_makes_the_policy_faster(tiny_run):
+    """24 No-Accel iterations take 1 step or more off the pre-trained 28. Measured on an AMD EPYC, 4 seeds
+    (lanes) of this run: 28.3 -> 23.9, 28.1 -> 25.7, 28.3 -> 25.4, 27.9 -> 24.6, none faster after 8 iterations
+    (the critic is still learning). Another CPU's floats take another path through these few updates, as another
+    seed does, so the margin is set against the spread over seeds, not one seed's number."""
     _, results = tiny_run
     curve = results["runs"]["noaccel"][0]["curve"]
     start, end = curve[0], curve[-1]
     assert start["success_rate"] >= 0.9, "the pre-trained policy should already solve the maze"
     assert end["success_rate"] >= start["success_rate"] - 0.05
-    assert end["execution_time"] < start["execution_time"] - 0.5
+    assert end["execution_time"] < start["execution_time"] - 1.0, curve
 
 
 def test_bad_arguments_fail_early():
