@@ -46,10 +46,10 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
 
     # Stop once every first episode has ended: when all succeed (a fine-tuned Lift policy: ~50 of 400 steps),
     # the rest of the time limit is skipped; one failing episode still runs it to the end.
-    final_metrics = jax.eval_shape(act, state, keys[0])[1].final_metrics
+    # A chunk's final_metrics are an env state's metrics, which reset and step keep in one structure (their scan
+    # needs it), so the reset state gives the carry's shapes without tracing the policy and physics a second time.
     no = jnp.zeros(num_episodes, bool)
-    carry = (jnp.int32(0), state, no, no, jnp.zeros(num_episodes, jnp.int32),
-             jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), final_metrics))
+    carry = (jnp.int32(0), state, no, no, jnp.zeros(num_episodes, jnp.int32), jax.tree.map(jnp.zeros_like, state.metrics))
     _, _, ended, success, length, metrics = jax.lax.while_loop(
         lambda carry: (carry[0] < keys.shape[0]) & ~carry[2].all(), chunk_step, carry)
     length = length.astype(jnp.float32)

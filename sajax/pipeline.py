@@ -432,8 +432,7 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
     # the programs are built from the state's shape, so that they can compile while pre-training makes the state
     like = jax.eval_shape(phase.like)
     shardings = phase.shardings(like)
-    metric_shardings = sharding.lane_shardings(jax.eval_shape(phase.iterate, like)[1], ctx.mesh)
-    iterate = jax.jit(phase.iterate, in_shardings=(shardings,), out_shardings=(shardings, metric_shardings),
+    iterate = jax.jit(phase.iterate, in_shardings=(shardings,), out_shardings=(shardings, sharding.lane_sharding(ctx.mesh)),
                       donate_argnums=0)
 
     def evaluation_keys(iteration: int) -> jax.Array:

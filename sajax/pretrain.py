@@ -140,8 +140,7 @@ def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, key
     else:
         shardings = sharding.lane_shardings(state, mesh)
         state = jax.device_put(state, shardings)
-        metric_shardings = sharding.lane_shardings(jax.eval_shape(jax.vmap(run), state)[1], mesh)
-        run = jax.jit(jax.vmap(run), in_shardings=(shardings,), out_shardings=(shardings, metric_shardings),
+        run = jax.jit(jax.vmap(run), in_shardings=(shardings,), out_shardings=(shardings, sharding.lane_sharding(mesh)),
                       donate_argnums=0)
     calls = -(-cfg.steps // cfg.steps_per_call)
     bar = tqdm(range(done, calls), desc=f"pre-train x{keys.shape[0]}", disable=not progress, initial=done, total=calls)

@@ -44,9 +44,15 @@ def check_divisible(mesh: Mesh, lanes: int, num_envs: int) -> None:
         raise InputError(f"--num-envs {num_envs} must be divisible by the {mesh.shape[ENV]} devices of the env axis")
 
 
+def lane_sharding(mesh: Mesh) -> NamedSharding:
+    """A leaf split along its leading lane axis; as a jit ``out_shardings`` prefix it covers a whole subtree, so
+    the output's structure need not be traced first (for a robot task's DPPO iteration a 20-s trace on CPU)."""
+    return NamedSharding(mesh, P(SEED))
+
+
 def lane_shardings(tree: Any, mesh: Mesh) -> Any:
     """Every leaf split along its leading lane axis."""
-    return jax.tree.map(lambda x: NamedSharding(mesh, P(SEED)), tree)
+    return jax.tree.map(lambda x: lane_sharding(mesh), tree)
 
 
 def finetune_shardings(state: Any, mesh: Mesh) -> Any:
