@@ -38,13 +38,17 @@ def expected(env, key, num_episodes):
     return success.mean(), lengths[success].mean()
 
 
-def test_first_episodes_are_counted_once():
-    env, num_episodes, key = Countdown(), 64, jax.random.key(3)
+def tiny_policy():
+    """A 2-step MLP diffusion policy for Countdown (whose actions do nothing), its params and unit normalisers."""
     policy = PolicySpec(obs_dim=1, action_dim=2, horizon=4, exec_horizon=2, denoiser="mlp", mlp_hidden=(8,),
                         denoising_steps=2, finetuned_steps=1)
-    params = policy.init(jax.random.key(0))
-    unit = Normaliser(low=-jnp.ones(2), high=jnp.ones(2))
-    norms = Normalisers(obs=Normaliser(low=-jnp.ones(1), high=jnp.ones(1)), action=unit)
+    unit = lambda n: Normaliser(low=-jnp.ones(n), high=jnp.ones(n))  # noqa: E731
+    return policy, policy.init(jax.random.key(0)), Normalisers(obs=unit(1), action=unit(2))
+
+
+def test_first_episodes_are_counted_once():
+    env, num_episodes, key = Countdown(), 64, jax.random.key(3)
+    policy, params, norms = tiny_policy()
     result = jax.jit(lambda k: evaluate(policy, env, norms, params, params, k, num_episodes))(key)
     success_rate, execution_time = expected(env, key, num_episodes)
     assert 0.2 < success_rate < 0.8  # both kinds of episode are there
@@ -52,6 +56,22 @@ def test_first_episodes_are_counted_once():
     np.testing.assert_allclose(result["execution_time"], execution_time, rtol=1e-6)
     np.testing.assert_allclose(result["path_length"], execution_time, rtol=1e-6)  # the metric at each first end
     assert np.isnan(result["lengths"]).sum() == round((1 - success_rate) * num_episodes)
+
+
+def test_the_env_step_is_traced_once():
+    """A robot task's evaluation takes ~40 s to trace on CPU: the policy and physics must not be traced twice."""
+
+    class CountedCountdown(Countdown):
+        traced_steps = 0
+
+        def step(self, state, action):
+            CountedCountdown.traced_steps += 1
+            return super().step(state, action)
+
+    env = CountedCountdown()
+    policy, params, norms = tiny_policy()
+    jax.jit(lambda k: evaluate(policy, env, norms, params, params, k, 8)).trace(jax.random.key(0))
+    assert CountedCountdown.traced_steps == 1
 
 
 def test_a_float32_rate_at_the_goal_reaches_it():
