@@ -30,12 +30,9 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
     state = jax.vmap(env.reset)(jax.random.split(key_reset, num_episodes))
     keys = jax.random.split(key_roll, math.ceil(env.time_limit / policy.exec_horizon))
 
-    def act(env_state, key):
-        return act_and_step(policy, env, norms, frozen, finetuned, env_state, key, deterministic, tempo_fn)
-
     def chunk_step(carry):
         i, env_state, ended, success, length, metrics = carry
-        env_state, step = act(env_state, keys[i])
+        env_state, step = act_and_step(policy, env, norms, frozen, finetuned, env_state, keys[i], deterministic, tempo_fn)
         newly = (step.done | step.truncated) & ~ended  # (E,) first episodes that end in this chunk
 
         def keep_first(new, old):
