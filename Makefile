@@ -19,14 +19,15 @@ $(STAMP): pyproject.toml
 TEST_WORKERS ?= 2
 PYTEST := $(PY) -m pytest -q tests -n $(TEST_WORKERS) --dist loadfile
 
+# Lift's end-to-end run (marked extended) goes through the pipeline that Square's covers: only make smoke runs it.
 test: install
-	$(PYTEST)
+	$(PYTEST) -m "not extended"
 
 test-unit: install
-	$(PYTEST) -m "not slow"
+	$(PYTEST) -m "not slow and not extended"
 
 smoke: install
-	$(PYTEST) -m slow
+	$(PYTEST) -m "slow or extended"
 
 # The default experiment: SpeedAug vs No-Accel on the 2-D maze, CPU-sized (10.5 min on 2 cores, install included).
 RUN_OUT ?= runs/maze-$(shell date +%Y%m%d-%H%M%S)

@@ -137,7 +137,7 @@ def test_scripted_demos_succeed_and_are_smooth(env, demos, tmp_path):
 
 
 
-@pytest.mark.slow
+@pytest.mark.extended  # the pipeline of Square's smoke run: make smoke, not make test (its Task: test_pipeline)
 def test_lift_experiment_runs_end_to_end(tmp_path, monkeypatch):
     """experiments/lift_dppo.py's task with --smoke: demos -> pre-training -> DPPO -> evaluation -> files."""
     import json

@@ -83,6 +83,19 @@ def test_demos_only_makes_the_demo_file_and_stops(tmp_path, monkeypatch):
     assert not os.path.exists("out")  # no run started
 
 
+@pytest.mark.parametrize("name", ["maze", "lift", "can", "square"])
+def test_every_experiment_task_fits_its_env(name):
+    """Each experiments/<task>_dppo.py's Task agrees with its env: the policy's and the demo file's sizes, and an
+    iteration holds a minibatch. What the Lift and Can runs share with Square's end-to-end smoke test is the
+    pipeline; this is the part of them that is their own (Lift's end-to-end run: make smoke)."""
+    task = experiment_task(name)
+    env = task.make_env()
+    assert (task.policy.obs_dim, task.policy.action_dim) == (env.observation_size, env.action_size)
+    assert sum(task.obs_splits) == env.observation_size and len(task.obs_splits) == len(task.obs_keys)
+    assert task.dppo.minibatches(task.policy.finetuned_steps) >= 1
+    assert task.iterations >= 1 and all(0 < success <= 1 and speedup >= 1 for success, speedup in task.goals)
+
+
 def test_minibatch_larger_than_an_iteration_is_rejected():
     task = maze_task()
     cfg = dataclasses.replace(task.dppo, num_envs=2, steps_per_iter=2)
