@@ -15,9 +15,10 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # Compiling dominates the suite and mostly keeps one core busy, so two pytest workers (one per CI core) take
-# 13 min where one takes 19 on a fresh clone; --dist loadfile keeps a file's shared fixtures on one worker.
+# 13 min where one takes 19 on a fresh clone; --dist loadfile keeps a file's shared fixtures on one worker, and
+# --no-loadscope-reorder hands the files out longest first (tests/conftest.py orders them).
 TEST_WORKERS ?= 2
-PYTEST := $(PY) -m pytest -q tests -n $(TEST_WORKERS) --dist loadfile
+PYTEST := $(PY) -m pytest -q tests -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 # Lift's end-to-end run (marked extended) goes through the pipeline that Square's covers: only make smoke runs it.
 test: install

@@ -7,6 +7,20 @@ from sajax import pipeline
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
+# The files that take longest, longest first (seconds of one worker, fresh clone on the 2-core AMD EPYC: Square
+# 629, pipeline 246, notebook 162, Can 148, Lift 140, backends 134, sharding 123, baselines 120, reliability 115,
+# benchmarks 110). make test's two workers take whole files in collection order (--no-loadscope-reorder), so the
+# long ones start early and the short ones fill in at the end; ordered by test count, xdist left Square's 10 min
+# until late and one worker idle for about 3 min of it.
+LONGEST_FIRST = ("test_square.py", "test_pipeline.py", "test_notebook.py", "test_can.py", "test_lift.py",
+                 "test_backends.py", "test_sharding.py", "test_baselines.py", "test_reliability.py",
+                 "test_benchmarks.py")
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's tests keep their order
+
 
 def script(relative_path: str):
     """A script of the repository as a module, e.g. script("experiments/report.py")."""
