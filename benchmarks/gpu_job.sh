@@ -3,18 +3,19 @@
 #   bash benchmarks/gpu_job.sh run PLAN DIR           # the stages in order; each one's rc and seconds go to DIR/stages.txt
 #   bash benchmarks/gpu_job.sh start                  # on a lent host: `run` in its own process session, into /tmp/gj/out
 #   bash benchmarks/gpu_job.sh fetch SECONDS [PLAN]   # a later call: wait for it, packing its results into $OUT/gj.tgz
-# PLAN follows the device time left after the start: full (Can's DPPO row, Square's pre-training row, the whole
-# Square run on Warp, Square's U-Net DPPO row: 1,300 s or more), mid (the Square run cut to 10 iterations: 900-1,300 s),
-# small (the three rows: below). `start` leaves it open and the job reads it from /tmp/gj/plan after its first
-# stage, so the call after the start chooses it from the time left then. The Square run needs warp (warp_parts.sh)
-# and reads runs/demos/square_dt0.005.hdf5 if there (`fetch` hands the job the carried demo files). DRY=1: print the
-# stages' commands instead (tests/test_benchmarks.py parses them).
+# PLAN follows the device time left after the start: full (Can's 1024-env rows, the whole Square run on Warp, Square's
+# 1024-env rows with the U-Net: 1,400 s or more), small (the two sets of rows: below). Each set of rows measures the
+# raw physics, the env step and the DPPO loop on one card, so the loop's share of the raw physics needs no other
+# machine's number. `start` leaves the plan open and the job reads it from /tmp/gj/plan after its first stage, so
+# the call after the start chooses it from the time left then. The Square run needs warp (warp_parts.sh) and tyro
+# (the wheelhouse's extras, README) and reads runs/demos/square_dt0.005.hdf5 if there (`fetch` hands the job the
+# carried demo files). DRY=1: print the stages' commands instead (tests/test_benchmarks.py parses them).
 set -uo pipefail
 PY=${PYTHON:-python3}
 GJ=/tmp/gj
 
 known_plan() {  # known_plan PLAN: fail on a typo, which would otherwise leave the Square run out unsaid
-  case $1 in full|mid|small) ;; *) echo "unknown plan '$1' (full, mid or small)" >&2; return 2 ;; esac
+  case $1 in full|small) ;; *) echo "unknown plan '$1' (full or small)" >&2; return 2 ;; esac
 }
 
 stage() {  # stage NAME CAP COMMAND...: run COMMAND under a CAP-second timeout, its output in $dir/NAME.log
@@ -30,17 +31,21 @@ run() {  # run PLAN DIR (PLAN empty: read it from $GJ/plan once the first stage 
   [ -z "$plan" ] || known_plan "$plan" || return
   dir=$2; mkdir -p "$dir"
   local square=(experiments/square_dppo.py --seeds 4 --impl warp --timestep 0.005 --no-progress)
-  stage can_dppo_1k 180 "$PY" $bench --tasks can --denoisers mlp --envs 1024 --skip env raw pretrain --out "$dir/can_dppo_1k.json"
+  stage can_1k 300 "$PY" $bench --tasks can --denoisers mlp --envs 1024 --skip pretrain --out "$dir/can_1k.json"
   for _ in $(seq 60); do [ -n "$plan" ] && break; plan=$(cat "$GJ/plan" 2>/dev/null); sleep 2; done
   echo "plan: ${plan:=small}"; known_plan "$plan" || plan=small
-  stage pretrain_square 120 "$PY" $bench --tasks square --denoisers mlp --skip env raw dppo --out "$dir/pretrain_square.json"
-  if [ "$plan" != small ] && ! "$PY" -c "import warp" 2>/dev/null; then echo "no warp: the Square run is left out"
-  elif [ "$plan" = full ]; then stage square_full 1100 "$PY" "${square[@]}" --eval-every 30 --out "$dir/square_full"
-  elif [ "$plan" = mid ]; then
-    stage square_10it 330 "$PY" "${square[@]}" --iterations 10 --eval-every 10 --out "$dir/square_10it"
+  if [ "$plan" = full ]; then
+    if missing=$(needs warp tyro); then stage square_full 1150 "$PY" "${square[@]}" --eval-every 30 --out "$dir/square_full"
+    else echo "cannot import $missing: the Square run is left out"; fi
   fi
-  stage square_unet_1k 150 "$PY" $bench --tasks square --denoisers unet --envs 1024 --skip env raw pretrain --out "$dir/square_unet_1k.json"
+  stage square_unet_1k 400 "$PY" $bench --tasks square --denoisers unet --envs 1024 --skip pretrain --out "$dir/square_unet_1k.json"
   date -u +%T > "$dir/done"
+}
+
+needs() {  # needs MODULE...: succeed if $PY imports them all, else print the ones it lacks and fail
+  local module lacking=()
+  for module in "$@"; do "$PY" -c "import $module" 2>/dev/null || lacking+=("$module"); done
+  [ ${#lacking[@]} -eq 0 ] || { echo "${lacking[*]}"; return 1; }
 }
 
 start() {  # a copy of the repo that later calls' transfers leave alone, the job started on it
@@ -48,6 +53,8 @@ start() {  # a copy of the repo that later calls' transfers leave alone, the job
   tar --exclude=./.wx --exclude=./.whl --exclude=./.venv --exclude=./.git --exclude=./runs -cf - . | tar -xf - -C "$GJ/repo"
   date +%s > "$GJ/t0"
   nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee "$GJ/out/gpu.txt"
+  # said at once, while the plan can still change: a wheelhouse built without the README's extras lacks tyro
+  missing=$(PYTHONPATH="/tmp/site:$GJ/repo" needs tyro sajax) || echo "cannot import $missing: the Square run would fail"
   (cd "$GJ/repo" && PYTHONPATH="/tmp/site:$GJ/repo" setsid nohup bash benchmarks/gpu_job.sh run "" "$GJ/out" \
     > "$GJ/out/job.log" 2>&1 < /dev/null &)
   sleep 5; cat "$GJ/out/job.log"

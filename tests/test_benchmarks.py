@@ -60,14 +60,14 @@ def test_impl_option_reaches_the_benchmarked_scene():
     assert backend.impl == "warp" and backend.worlds == 4
 
 
-@pytest.mark.parametrize("plan", ["full", "mid", "small"])
+@pytest.mark.parametrize("plan", ["full", "small"])
 def test_gpu_job_stages_are_command_lines_their_scripts_accept(plan, tmp_path):
     """benchmarks/gpu_job.sh (DRY=1 prints each stage's command): the plan's stages, each one parsed by its script."""
     job = subprocess.run(["bash", "benchmarks/gpu_job.sh", "run", plan, str(tmp_path)], capture_output=True, text=True,
                          cwd=ROOT, env={**os.environ, "DRY": "1", "PYTHON": sys.executable}, check=True)
     stages = [line.split()[0] for line in open(tmp_path / "stages.txt")]
-    square_run = {"full": ["square_full"], "mid": ["square_10it"], "small": []}[plan]  # warp: in the dev extras
-    assert stages == ["can_dppo_1k", "pretrain_square", *square_run, "square_unet_1k"]
+    square_run = {"full": ["square_full"], "small": []}[plan]  # warp and tyro: in the dev extras
+    assert stages == ["can_1k", *square_run, "square_unet_1k"]
     commands = [shlex.split(line)[1:] for line in job.stdout.splitlines() if line.startswith(sys.executable)]
     assert len(commands) == len(stages)
     for path, *argv in commands:
@@ -75,7 +75,18 @@ def test_gpu_job_stages_are_command_lines_their_scripts_accept(plan, tmp_path):
             script(path).arg_parser().parse_args(argv)  # exits (SystemExit) on a flag it does not take
         else:
             assert path == "experiments/square_dppo.py"
-            assert tyro.cli(Args, args=argv).iterations == (10 if plan == "mid" else None)
+            assert tyro.cli(Args, args=argv).iterations is None  # the whole run
+
+
+def test_gpu_job_leaves_the_square_run_out_where_a_module_it_needs_is_missing(tmp_path):
+    """A host without tyro (a wheelhouse built without the README's extras) gets the rows, and is told why not the run."""
+    python = tmp_path / "python"
+    python.write_text(f'#!/bin/sh\ncase "$*" in *"import tyro"*) exit 1 ;; esac\nexec {sys.executable} "$@"\n')
+    python.chmod(0o755)
+    job = subprocess.run(["bash", "benchmarks/gpu_job.sh", "run", "full", str(tmp_path / "out")], capture_output=True,
+                         text=True, cwd=ROOT, env={**os.environ, "DRY": "1", "PYTHON": str(python)}, check=True)
+    assert "cannot import tyro: the Square run is left out" in job.stdout
+    assert [line.split()[0] for line in open(tmp_path / "out" / "stages.txt")] == ["can_1k", "square_unet_1k"]
 
 
 def test_gpu_job_refuses_an_unknown_plan(tmp_path):
