@@ -3,13 +3,14 @@
 #   bash benchmarks/gpu_job.sh run PLAN DIR           # the stages in order; each one's rc and seconds go to DIR/stages.txt
 #   bash benchmarks/gpu_job.sh start                  # on a lent host: `run` in its own process session, into /tmp/gj/out
 #   bash benchmarks/gpu_job.sh fetch SECONDS [PLAN]   # a later call: wait for it, packing its results into $OUT/gj.tgz
-# PLAN follows the device time left after the start: full (Can's 1024-env rows, the whole Square run on Warp, Square's
-# 1024-env rows with the U-Net: 1,400 s or more), small (the two sets of rows: below). Each set of rows measures the
-# raw physics, the env step and the DPPO loop on one card, so the loop's share of the raw physics needs no other
-# machine's number. `start` leaves the plan open and the job reads it from /tmp/gj/plan after its first stage, so
-# the call after the start chooses it from the time left then. The Square run needs warp (warp_parts.sh) and tyro
-# (the wheelhouse's extras, README) and reads runs/demos/square_dt0.005.hdf5 if there (`fetch` hands the job the
-# carried demo files). DRY=1: print the stages' commands instead (tests/test_benchmarks.py parses them).
+# PLAN follows the device time left after the start: full (the whole 4-seed Square run on Warp at 0.005 s, then
+# Square's Warp rows at 8192 envs: about 1,200 s or more), small (the rows alone: below, down to about 450 s). The
+# rows measure Warp's raw physics, the env step and the DPPO loop with each denoiser on one card, so the loop's
+# share of the raw physics needs no other machine's number. `start` leaves the plan open and the job waits for
+# /tmp/gj/plan, which the call after the start writes from the time left then, after it has carried Warp's last
+# parts. Every stage needs warp (warp_parts.sh); the Square run also tyro (the wheelhouse's extras, README), and it
+# reads runs/demos/square_dt0.005.hdf5 if there (`fetch` hands the job the carried demo files). DRY=1: print the
+# stages' commands instead (tests/test_benchmarks.py parses them).
 set -uo pipefail
 PY=${PYTHON:-python3}
 GJ=/tmp/gj
@@ -26,19 +27,21 @@ stage() {  # stage NAME CAP COMMAND...: run COMMAND under a CAP-second timeout, 
   echo "$name rc=$? s=$(( $(date +%s) - start ))" | tee -a "$dir/stages.txt"
 }
 
-run() {  # run PLAN DIR (PLAN empty: read it from $GJ/plan once the first stage is done)
-  local plan=$1 bench=benchmarks/run.py
+run() {  # run PLAN DIR (PLAN empty: wait for $GJ/plan)
+  local plan=$1 missing
   [ -z "$plan" ] || known_plan "$plan" || return
   dir=$2; mkdir -p "$dir"
   local square=(experiments/square_dppo.py --seeds 4 --impl warp --timestep 0.005 --no-progress)
-  stage can_1k 300 "$PY" $bench --tasks can --denoisers mlp --envs 1024 --skip pretrain --out "$dir/can_1k.json"
-  for _ in $(seq 60); do [ -n "$plan" ] && break; plan=$(cat "$GJ/plan" 2>/dev/null); sleep 2; done
+  for _ in $(seq 90); do [ -n "$plan" ] && break; plan=$(cat "$GJ/plan" 2>/dev/null); sleep 2; done
   echo "plan: ${plan:=small}"; known_plan "$plan" || plan=small
-  if [ "$plan" = full ]; then
-    if missing=$(needs warp tyro); then stage square_full 1150 "$PY" "${square[@]}" --eval-every 30 --out "$dir/square_full"
-    else echo "cannot import $missing: the Square run is left out"; fi
-  fi
-  stage square_unet_1k 400 "$PY" $bench --tasks square --denoisers unet --envs 1024 --skip pretrain --out "$dir/square_unet_1k.json"
+  if missing=$(needs warp); then
+    if [ "$plan" = full ]; then
+      if missing=$(needs tyro); then stage square_full 1150 "$PY" "${square[@]}" --eval-every 30 --out "$dir/square_full"
+      else echo "cannot import $missing: the Square run is left out"; fi
+    fi
+    stage square_warp_8k 450 "$PY" benchmarks/run.py --tasks square --envs 8192 --impl warp --timestep 0.005 \
+      --skip pretrain --out "$dir/square_warp_8k.json"
+  else echo "cannot import $missing: every stage runs on MuJoCo Warp, so none ran"; fi
   date -u +%T > "$dir/done"
 }
 

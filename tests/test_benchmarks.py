@@ -67,7 +67,7 @@ def test_gpu_job_stages_are_command_lines_their_scripts_accept(plan, tmp_path):
                          cwd=ROOT, env={**os.environ, "DRY": "1", "PYTHON": sys.executable}, check=True)
     stages = [line.split()[0] for line in open(tmp_path / "stages.txt")]
     square_run = {"full": ["square_full"], "small": []}[plan]  # warp and tyro: in the dev extras
-    assert stages == ["can_1k", *square_run, "square_unet_1k"]
+    assert stages == [*square_run, "square_warp_8k"]
     commands = [shlex.split(line)[1:] for line in job.stdout.splitlines() if line.startswith(sys.executable)]
     assert len(commands) == len(stages)
     for path, *argv in commands:
@@ -78,15 +78,23 @@ def test_gpu_job_stages_are_command_lines_their_scripts_accept(plan, tmp_path):
             assert tyro.cli(Args, args=argv).iterations is None  # the whole run
 
 
-def test_gpu_job_leaves_the_square_run_out_where_a_module_it_needs_is_missing(tmp_path):
-    """A host without tyro (a wheelhouse built without the README's extras) gets the rows, and is told why not the run."""
+@pytest.mark.parametrize("module, stages, said", [
+    ("tyro", ["square_warp_8k"], "cannot import tyro: the Square run is left out"),
+    ("warp", [], "cannot import warp: every stage runs on MuJoCo Warp, so none ran"),
+])
+def test_gpu_job_leaves_out_what_a_missing_module_stops(module, stages, said, tmp_path):
+    """A host without tyro (a wheelhouse built without the README's extras) still gets the rows; one without Warp's
+    parts gets nothing, and each is told why."""
     python = tmp_path / "python"
-    python.write_text(f'#!/bin/sh\ncase "$*" in *"import tyro"*) exit 1 ;; esac\nexec {sys.executable} "$@"\n')
+    python.write_text(f'#!/bin/sh\ncase "$*" in *"import {module}"*) exit 1 ;; esac\nexec {sys.executable} "$@"\n')
     python.chmod(0o755)
     job = subprocess.run(["bash", "benchmarks/gpu_job.sh", "run", "full", str(tmp_path / "out")], capture_output=True,
                          text=True, cwd=ROOT, env={**os.environ, "DRY": "1", "PYTHON": str(python)}, check=True)
-    assert "cannot import tyro: the Square run is left out" in job.stdout
-    assert [line.split()[0] for line in open(tmp_path / "out" / "stages.txt")] == ["can_1k", "square_unet_1k"]
+    assert said in job.stdout
+    ran = tmp_path / "out" / "stages.txt"
+    lines = ran.read_text().splitlines() if ran.exists() else []
+    assert [line.split()[0] for line in lines] == stages
+    assert (tmp_path / "out" / "done").exists()
 
 
 def test_gpu_job_refuses_an_unknown_plan(tmp_path):
