@@ -14,7 +14,8 @@ iteration. The DPPO row also times the rollout alone (physics and the denoising 
 of the iteration (GAE, log-probs and the updates) is its difference. Compile time is measured apart from
 run time (first call vs warm calls). Robot tasks also report the raw MJX physics of the same scene
 (``Panda.raw_physics_step``: ``mjx.step`` x substeps, the arm held up by its bias forces): the ceiling
-their env step can approach.
+their env step can approach. On MuJoCo Warp (``--impl warp``) each row also says how many CUDA graphs Warp
+captured per warm call (``warp_graphs_per_call``): 0 where every call replays a graph captured before.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import argparse
 import dataclasses
 import functools
 import os
+import sys
 import tempfile
 import time
 from typing import Callable, Sequence
@@ -61,16 +63,44 @@ BENCH = {"maze": {"steps": 100, "action": maze_action}, **{task: {"steps": 10, "
                                                            for task in ("lift", "can", "square")}}
 
 
-def timed(fn, *args, repeats: int):
-    """(compile + first call seconds, mean warm seconds per call, last output)."""
+def warp_graphs() -> tuple[int, bool] | None:
+    """(CUDA graphs MuJoCo Warp's JAX calls hold, whether a call's cache of them is full), None before any Warp call.
+
+    Under MJX's default graph mode Warp captures a graph for each set of buffer addresses a call meets and replays
+    it when they recur (at most 32 per call, least recently used dropped); where XLA hands a call new addresses
+    every time, it captures every time (NVIDIA/warp issue 1039), which a count that grows over warm calls shows.
+    """
+    registry = getattr(sys.modules.get("warp._src.jax.ffi"), "_FFI_CALLABLE_REGISTRY", None)
+    if not registry:
+        return None
+    calls = list(registry.values())
+    return (sum(call.graph_cache_size for call in calls),
+            any(call.graph_cache_max is not None and call.graph_cache_size >= call.graph_cache_max for call in calls))
+
+
+def on_warp(env) -> bool:
+    return hasattr(env, "robot") and env.robot.backend.impl == "warp"
+
+
+def timed(fn, *args, repeats: int, warp: bool = False):
+    """(compile + first call seconds, mean warm seconds per call, last output, Warp's graph captures in them).
+
+    The last is {} unless ``warp`` (``fn`` steps MuJoCo Warp), else the graphs captured per warm call (a lower
+    bound where a cache is full: ``warp_graph_cache_full``)."""
     start = time.perf_counter()
     out = jax.block_until_ready(fn(*args))
     first = time.perf_counter() - start
+    graphs_before = warp_graphs() if warp else None
     start = time.perf_counter()
     for _ in range(repeats):
         out = fn(*args) if not isinstance(out, tuple) else fn(out[0])
     jax.block_until_ready(out)
-    return first, (time.perf_counter() - start) / repeats, out
+    warm = (time.perf_counter() - start) / repeats
+    graphs_after = warp_graphs() if warp else None
+    if graphs_after is None:
+        return first, warm, out, {}
+    captured = (graphs_after[0] - (graphs_before or (0, False))[0]) / repeats
+    return first, warm, out, {"warp_graphs_per_call": captured, "warp_graph_cache_full": graphs_after[1]}
 
 
 def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int = 3, raw: bool = True) -> dict:
@@ -87,14 +117,15 @@ def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int
             state, _ = jax.lax.scan(one, state, jax.random.split(state.key[0], steps))
             return (state,)
 
-        first, warm, _ = timed(run, state, repeats=repeats)
-        return first - warm, num_envs * steps / warm
+        first, warm, _, graphs = timed(run, state, repeats=repeats, warp=on_warp(env))
+        return first - warm, num_envs * steps / warm, graphs
 
-    compile_s, rate = scan(lambda s, k: env.step(s, action_fn(env, s, k)))
-    row = {"envs": num_envs, "compile_s": compile_s, "steps_per_s": rate}
+    compile_s, rate, graphs = scan(lambda s, k: env.step(s, action_fn(env, s, k)))
+    row = {"envs": num_envs, "compile_s": compile_s, "steps_per_s": rate, **graphs}
     if raw and hasattr(env, "robot"):
-        raw_compile, raw_rate = scan(lambda s, k: s.replace(physics=env.robot.raw_physics_step(s.physics)))
-        row.update(raw_compile_s=raw_compile, raw_steps_per_s=raw_rate, env_over_raw=rate / raw_rate)
+        raw_compile, raw_rate, raw_graphs = scan(lambda s, k: s.replace(physics=env.robot.raw_physics_step(s.physics)))
+        row.update(raw_compile_s=raw_compile, raw_steps_per_s=raw_rate, env_over_raw=rate / raw_rate,
+                   **{f"raw_{key}": value for key, value in raw_graphs.items()})
     return row
 
 
@@ -105,19 +136,19 @@ def dppo_loop(task: pipeline.Task, spec, env, norms, num_envs: int, repeats: int
     cfg = dataclasses.replace(cfg, minibatch_size=min(max(cfg.minibatch_size, pairs // 10), pairs))
     init, iterate = dppo.make_finetune(cfg, spec, env, norms)
     state = jax.jit(init)(jax.random.key(0), spec.init(jax.random.key(1)))
-    first, warm, _ = timed(jax.jit(iterate), state, repeats=repeats)
+    first, warm, _, graphs = timed(jax.jit(iterate), state, repeats=repeats, warp=on_warp(env))
 
     def rollout(state):  # the iteration's first part alone (physics + denoising), to split its time
         env_state, traj = collect(spec, env, norms, state.frozen, state.params["actor"], state.env_state, state.key,
                                   cfg.steps_per_iter)
         return state.replace(env_state=env_state, key=jax.random.fold_in(state.key, 1)), traj
 
-    _, rollout_s, _ = timed(jax.jit(rollout), state, repeats=repeats)
+    _, rollout_s, _, _ = timed(jax.jit(rollout), state, repeats=repeats)
     env_steps = num_envs * cfg.steps_per_iter * spec.exec_horizon
     return {"envs": num_envs, "compile_s": first - warm, "iteration_s": warm, "env_steps_per_s": env_steps / warm,
             "rollout_s": rollout_s, "update_s": warm - rollout_s,
             "updates_per_iteration": cfg.epochs * cfg.minibatches(spec.finetuned_steps),
-            "minibatch_size": cfg.minibatch_size}
+            "minibatch_size": cfg.minibatch_size, **graphs}
 
 
 def synthetic_dataset(env, num_demos: int = 20, length: int = 50) -> data.ChunkDataset:
@@ -134,7 +165,7 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
     keys = jax.random.split(jax.random.key(0), seeds)
     ones = jnp.ones(seeds)
     state = jax.jit(jax.vmap(init))(keys, ones, 3.0 * ones, jnp.ones((seeds, dataset.size)))
-    first, warm, (state, _) = timed(jax.jit(jax.vmap(run)), state, repeats=repeats)
+    first, warm, (state, _), _ = timed(jax.jit(jax.vmap(run)), state, repeats=repeats)
     with tempfile.TemporaryDirectory() as directory:  # what one of pre-training's checkpoints costs
         checkpointer = Checkpointer(directory)
         checkpointer.save(0, state, {})  # the first save also sets orbax up
@@ -176,14 +207,21 @@ HEADERS = {"env": "env control steps/s (compile s), robot scenes also | raw phys
                        "and MB)"}
 
 
+def captures(r: dict, **prefixes: str) -> str:
+    """Warp's graph captures per warm call of each program (label=field prefix), where the row ran on Warp."""
+    counts = [f"{label} {r[prefix + 'warp_graphs_per_call']:.1f}" + " (a cache full)" * r[prefix + "warp_graph_cache_full"]
+              for label, prefix in prefixes.items() if prefix + "warp_graphs_per_call" in r]
+    return f"  [Warp graphs captured per call: {', '.join(counts)}]" if counts else ""
+
+
 def format_row(key: str, r: dict) -> str:
     """One measured row of part ``key`` (env, dppo_<denoiser>, pretrain_<denoiser>) as a line of the table."""
     if key == "env":
         raw = f"  | {r['raw_steps_per_s']:>12,.0f}  {r['env_over_raw']:.0%}" if "raw_steps_per_s" in r else ""
-        return f"  {r['envs']:>6} envs  {r['steps_per_s']:>12,.0f}  ({r['compile_s']:.1f}){raw}"
+        return f"  {r['envs']:>6} envs  {r['steps_per_s']:>12,.0f}  ({r['compile_s']:.1f}){raw}" + captures(r, env="", raw="raw_")
     if key.startswith("dppo_"):
         return (f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f} = {r['rollout_s']:.3f}"
-                f" + {r['update_s']:.3f}, {r['compile_s']:.1f}, {r['updates_per_iteration']})")
+                f" + {r['update_s']:.3f}, {r['compile_s']:.1f}, {r['updates_per_iteration']})") + captures(r, iteration="")
     return (f"  x{r['seeds']} seeds  {r['grad_steps_per_s_per_seed']:>12,.0f}  ({r['compile_s']:.1f}, "
             f"{r['save_s']:.2f} s {r['state_mb']:.0f} MB)")
 

@@ -5,7 +5,9 @@ import os
 import shlex
 import subprocess
 import sys
+import types
 
+import jax.numpy as jnp
 import pytest
 import tyro
 from conftest import ROOT, script
@@ -101,3 +103,42 @@ def test_gpu_job_refuses_an_unknown_plan(tmp_path):
     job = subprocess.run(["bash", "benchmarks/gpu_job.sh", "run", "ful", str(tmp_path / "out")], capture_output=True,
                          text=True, cwd=ROOT, env={**os.environ, "DRY": "1"})
     assert job.returncode == 2 and "unknown plan 'ful'" in job.stderr and not (tmp_path / "out").exists()
+
+
+DPPO_ROW = {"envs": 8, "env_steps_per_s": 100.0, "iteration_s": 1.0, "rollout_s": 0.9, "update_s": 0.1,
+            "compile_s": 5.0, "updates_per_iteration": 100}
+
+
+def test_warp_graphs_counts_what_warp_holds_and_timed_reports_the_captures_per_warm_call(monkeypatch):
+    """The benchmark's check that MuJoCo Warp replays its CUDA graphs instead of capturing one every call (no
+    CUDA here: Warp's call registry and the count are stand-ins)."""
+    bench = script("benchmarks/run.py")
+    monkeypatch.delitem(sys.modules, "warp._src.jax.ffi", raising=False)
+    assert bench.warp_graphs() is None
+    *_, graphs = bench.timed(lambda x: x + 1, jnp.zeros(()), repeats=2, warp=True)
+    assert graphs == {} and bench.format_row("dppo_mlp", {**DPPO_ROW, **graphs}).endswith("100)")
+
+    def call(size, cap):
+        return types.SimpleNamespace(graph_cache_size=size, graph_cache_max=cap)
+
+    warp_ffi = types.SimpleNamespace(_FFI_CALLABLE_REGISTRY={"step": call(3, 32), "kinematics": call(1, None)})
+    monkeypatch.setitem(sys.modules, "warp._src.jax.ffi", warp_ffi)
+    assert bench.warp_graphs() == (4, False)
+    warp_ffi._FFI_CALLABLE_REGISTRY["step"] = call(32, 32)
+    assert bench.warp_graphs() == (33, True)
+
+    counts = iter([(2, False), (8, True)])  # after the first call, after the warm ones
+    monkeypatch.setattr(bench, "warp_graphs", lambda: next(counts))
+    assert bench.timed(lambda x: x + 1, jnp.zeros(()), repeats=3)[3] == {}  # MJX-JAX's rows: no count
+    *_, graphs = bench.timed(lambda x: x + 1, jnp.zeros(()), repeats=3, warp=True)
+    assert graphs == {"warp_graphs_per_call": 2.0, "warp_graph_cache_full": True}
+    assert bench.format_row("dppo_mlp", {**DPPO_ROW, **graphs}).endswith(
+        "[Warp graphs captured per call: iteration 2.0 (a cache full)]")
+
+
+def test_warp_graphs_reads_names_the_installed_warp_has():
+    """warp_graphs reads Warp's private call registry: a Warp release that renames it should fail here, not print
+    no counts on the GPU."""
+    warp_ffi = pytest.importorskip("warp._src.jax.ffi")
+    assert isinstance(warp_ffi._FFI_CALLABLE_REGISTRY, dict)
+    assert {"graph_cache_size", "graph_cache_max"} <= set(dir(warp_ffi.FfiCallable))
