@@ -4,7 +4,7 @@
 #   bash benchmarks/gpu_job.sh start                  # on a lent host: `run` in its own process session, into /tmp/gj/out
 #   bash benchmarks/gpu_job.sh fetch SECONDS [PLAN]   # a later call: wait for it, packing its results into $OUT/gj.tgz
 # PLAN follows the device time left after the start: full (the whole 4-seed Square run on Warp at 0.005 s, then
-# Square's Warp rows at 8192 envs: about 1,200 s or more), small (the rows alone: below, down to about 450 s). The
+# Square's Warp rows at 8192 envs: about 1,250 s or more), small (the rows alone: below, down to about 550 s). The
 # rows measure Warp's raw physics, the env step and the DPPO loop with each denoiser on one card, so the loop's
 # share of the raw physics needs no other machine's number. `start` leaves the plan open and the job waits for
 # /tmp/gj/plan, which the call after the start writes from the time left then, after it has carried Warp's last
