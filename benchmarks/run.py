@@ -96,11 +96,11 @@ def timed(fn, *args, repeats: int, warp: bool = False):
         out = fn(*args) if not isinstance(out, tuple) else fn(out[0])
     jax.block_until_ready(out)
     warm = (time.perf_counter() - start) / repeats
-    graphs_after = warp_graphs() if warp else None
-    if graphs_after is None:
+    if graphs_before is None:
         return first, warm, out, {}
-    captured = (graphs_after[0] - (graphs_before or (0, False))[0]) / repeats
-    return first, warm, out, {"warp_graphs_per_call": captured, "warp_graph_cache_full": graphs_after[1]}
+    graphs_after, cache_full = warp_graphs()
+    return first, warm, out, {"warp_graphs_per_call": (graphs_after - graphs_before[0]) / repeats,
+                              "warp_graph_cache_full": cache_full}
 
 
 def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int = 3, raw: bool = True) -> dict:
