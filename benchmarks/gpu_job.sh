@@ -4,9 +4,10 @@
 #   bash benchmarks/gpu_job.sh start                  # on a lent host: `run` in its own process session, into /tmp/gj/out
 #   bash benchmarks/gpu_job.sh fetch SECONDS [PLAN]   # a later call: wait for it, packing its results into $OUT/gj.tgz
 # PLAN follows the device time left after the start: full (the whole 4-seed Square run on Warp at 0.005 s, then
-# Square's Warp rows at 8192 envs: about 1,250 s or more), small (the rows alone: below, down to about 550 s). The
-# rows measure Warp's raw physics, the env step and the DPPO loop with each denoiser on one card, so the loop's
-# share of the raw physics needs no other machine's number. `start` leaves the plan open and the job waits for
+# Square's Warp rows at 8192 envs: about 1,250 s or more), small (the rows, then the MLP's rows again with Warp's
+# staged CUDA graphs, --warp-graph-mode WARP_STAGED: below, down to about 550 s for the first). The rows measure
+# Warp's raw physics, the env step and the DPPO loop with each denoiser on one card, so the loop's share of the
+# raw physics needs no other machine's number. `start` leaves the plan open and the job waits for
 # /tmp/gj/plan, which the call after the start writes from the time left then, after it has carried Warp's last
 # parts. Every stage needs warp (warp_parts.sh); the Square run also tyro (the wheelhouse's extras, README), and it
 # reads runs/demos/square_dt0.005.hdf5 if there (`fetch` hands the job the carried demo files). DRY=1: print the
@@ -39,8 +40,11 @@ run() {  # run PLAN DIR (PLAN empty: wait for $GJ/plan)
       if missing=$(needs tyro); then stage square_full 1150 "$PY" "${square[@]}" --eval-every 30 --out "$dir/square_full"
       else echo "cannot import $missing: the Square run is left out"; fi
     fi
-    stage square_warp_8k 450 "$PY" benchmarks/run.py --tasks square --envs 8192 --impl warp --timestep 0.005 \
-      --skip pretrain --out "$dir/square_warp_8k.json"
+    local rows=(benchmarks/run.py --tasks square --envs 8192 --impl warp --timestep 0.005 --skip pretrain)
+    stage square_warp_8k 450 "$PY" "${rows[@]}" --out "$dir/square_warp_8k.json"
+    # the same MLP rows with Warp's staged graphs, if Warp recaptures graphs per call in its default mode
+    if [ "$plan" = small ]; then stage square_warp_8k_staged 300 "$PY" "${rows[@]}" --denoisers mlp \
+      --warp-graph-mode WARP_STAGED --out "$dir/square_warp_8k_staged.json"; fi
   else echo "cannot import $missing: every stage runs on MuJoCo Warp, so none ran"; fi
   date -u +%T > "$dir/done"
 }

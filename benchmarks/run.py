@@ -6,6 +6,7 @@
     python benchmarks/run.py --tasks square --skip dppo pretrain --max-contact-points 32   # capped contacts
     python benchmarks/run.py --tasks square --skip raw dppo pretrain --timestep 0.005     # coarser physics preset
     python benchmarks/run.py --tasks square --skip dppo pretrain --impl warp              # MuJoCo Warp's physics
+    python benchmarks/run.py --tasks square --skip pretrain --impl warp --warp-graph-mode WARP_STAGED
 
 Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
 the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
@@ -180,10 +181,11 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
 
 
 def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_points: int | None = None,
-          timestep: float | None = None, impl: str = "jax") -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
+          timestep: float | None = None, impl: str = "jax",
+          warp_graph_mode: str | None = None) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
     """(row key, measure(size) -> row, sizes) for every part of one task's benchmark, in the order they run."""
     if BENCH[name]["action"] is robot_action:  # the physics options change robot scenes (the maze has none)
-        task = pipeline.with_physics(task, timestep, max_contact_points, impl, worlds=max(envs))
+        task = pipeline.with_physics(task, timestep, max_contact_points, impl, max(envs), warp_graph_mode)
     env = task.make_env()
     dataset = synthetic_dataset(env)
     norms = Normalisers(dataset.obs_norm, dataset.action_norm)
@@ -240,6 +242,9 @@ def arg_parser() -> argparse.ArgumentParser:
     parser.add_argument("--impl", default="jax", choices=["jax", "warp"],
                         help="robot scenes: the MJX implementation that steps the physics (warp: MuJoCo Warp, needs "
                              "warp-lang; env step and raw physics both through it)")
+    parser.add_argument("--warp-graph-mode", default=None,
+                        help="with --impl warp: how Warp's calls are CUDA-graphed (warp.JaxCallableGraphMode; "
+                             "default: MJX's, WARP on a GPU)")
     parser.add_argument("--out", default="runs/bench.json", help="the JSON; the plot goes beside it (.png)")
     return parser
 
@@ -249,13 +254,13 @@ def main(argv: list[str] | None = None) -> dict:
     device = jax.devices()[0]
     results = {"device": getattr(device, "device_kind", str(device)), "platform": device.platform,
                "jax": jax.__version__, "max_contact_points": args.max_contact_points, "timestep": args.timestep,
-               "impl": args.impl, "tasks": {}}
+               "impl": args.impl, "warp_graph_mode": args.warp_graph_mode, "tasks": {}}
     print(f"device: {results['device']} ({results['platform']}), jax {results['jax']}", flush=True)
     for name in args.tasks:
         task = pipeline.load_task(os.path.join(ROOT, "experiments", f"{name}_dppo.py"))
         row = results["tasks"][name] = {}
         for key, measure, sizes in parts(name, task, args.skip, args.denoisers, args.envs, args.max_contact_points,
-                                            args.timestep, args.impl):
+                                            args.timestep, args.impl, args.warp_graph_mode):
             row[key] = []
             print(f"\n{name}, {HEADERS[key.split('_')[0]].format(denoiser=key.partition('_')[2])}", flush=True)
             for size in sizes:

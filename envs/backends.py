@@ -72,7 +72,7 @@ class WarpBackend:
 
     impl = "warp"
 
-    def __init__(self, mj_model: mujoco.MjModel, jax_model: mjx.Model, worlds: int):
+    def __init__(self, mj_model: mujoco.MjModel, jax_model: mjx.Model, worlds: int, graph_mode: str | None = None):
         if worlds < 1:
             raise ValueError(f"MuJoCo Warp needs the most envs stepped in one call (worlds >= 1), got {worlds}")
         from mujoco.mjx import warp as mjx_warp
@@ -80,8 +80,14 @@ class WarpBackend:
         if not mjx_warp.WARP_INSTALLED:
             raise ImportError('impl="warp" needs warp-lang: pip install -e ".[warp]"')
         from mujoco.mjx.third_party.mujoco_warp import OverflowType
+        from warp import JaxCallableGraphMode
 
-        model = mjx.put_model(mj_model, impl="warp")
+        if graph_mode is not None and graph_mode not in JaxCallableGraphMode.__members__:
+            raise ValueError(f"unknown Warp graph mode {graph_mode!r}: one of {', '.join(JaxCallableGraphMode.__members__)}")
+        # MJX's default (WARP on a GPU) replays a graph only for the buffer addresses it captured it with; the
+        # staged modes copy through fixed buffers instead (NVIDIA/warp issue 1039): a choice to benchmark
+        model = mjx.put_model(mj_model, impl="warp",
+                              graph_mode=None if graph_mode is None else JaxCallableGraphMode[graph_mode])
         # MJX-JAX stops its solver at iterations and its line search at ls_iterations without a word; Warp
         # would print both every substep (117K lines in a short Square run); overflows that drop contacts stay on
         silent = OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS
@@ -113,11 +119,12 @@ class WarpBackend:
         return mjx.step(model, data)
 
 
-def make_backend(mj_model: mujoco.MjModel, jax_model: mjx.Model, impl: Impl = "jax",
-                 worlds: int | None = None) -> JaxBackend | WarpBackend:
-    """The backend ``impl`` for a scene (``jax_model``: its MJX-JAX model, already on the device)."""
+def make_backend(mj_model: mujoco.MjModel, jax_model: mjx.Model, impl: Impl = "jax", worlds: int | None = None,
+                 warp_graph_mode: str | None = None) -> JaxBackend | WarpBackend:
+    """The backend ``impl`` for a scene (``jax_model``: its MJX-JAX model, already on the device; the last two
+    arguments: WarpBackend's)."""
     if impl == "jax":
         return JaxBackend(jax_model)
     if impl == "warp":
-        return WarpBackend(mj_model, jax_model, worlds or 0)
+        return WarpBackend(mj_model, jax_model, worlds or 0, warp_graph_mode)
     raise ValueError(f'impl must be "jax" or "warp", got {impl!r}')

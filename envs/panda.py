@@ -57,8 +57,12 @@ class PandaConfig:
     # one vmapped call, since MuJoCo Warp allocates contact slots for all of them at once
     impl: backends.Impl = "jax"
     worlds: int | None = None
+    # how Warp's calls are CUDA-graphed: a warp.JaxCallableGraphMode name, None for MJX's default (WARP on a GPU)
+    warp_graph_mode: str | None = None
 
     def __post_init__(self):
+        if self.warp_graph_mode is not None and self.impl != "warp":
+            raise ValueError(f"warp_graph_mode {self.warp_graph_mode!r} is for impl='warp', not {self.impl!r}")
         if self.impl == "warp" and self.max_contact_points is not None:
             # Warp reads no such cap: it would only shrink the contact slots, leaving the physics uncapped
             raise ValueError("max_contact_points caps MJX-JAX's contacts; MuJoCo Warp keeps every contact it "
@@ -123,7 +127,7 @@ class Panda:
         self.cfg = cfg or PandaConfig()
         self.mj_model = model
         self.model = mjx.put_model(model)  # MJX-JAX: resets and kinematics, whichever impl steps the physics
-        self.backend = backends.make_backend(model, self.model, self.cfg.impl, self.cfg.worlds)
+        self.backend = backends.make_backend(model, self.model, self.cfg.impl, self.cfg.worlds, self.cfg.warp_graph_mode)
         joint = lambda name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)  # noqa: E731
         self.arm_qpos = np.array([model.jnt_qposadr[joint(n)] for n in ARM_JOINTS])
         self.arm_dofs = np.array([model.jnt_dofadr[joint(n)] for n in ARM_JOINTS])

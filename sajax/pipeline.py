@@ -127,11 +127,12 @@ class Args:
 
 
 def with_physics(task: Task, timestep: float | None = None, max_contact_points: int | None = None,
-                 impl: str = "jax", worlds: int | None = None) -> Task:
+                 impl: str = "jax", worlds: int | None = None, warp_graph_mode: str | None = None) -> Task:
     """``task`` with its robot's physics changed (``--timestep``, ``--max-contact-points``, ``--impl``, the last
-    for up to ``worlds`` envs per vmapped call); unchanged if none is given. Its demos are made in the changed
+    for up to ``worlds`` envs per vmapped call, with Warp's calls graphed in ``warp_graph_mode``, PandaConfig's);
+    unchanged if none is given. Its demos are made in the changed
     env too, so that they are what that physics does."""
-    if timestep is None and max_contact_points is None and impl == "jax":
+    if timestep is None and max_contact_points is None and impl == "jax" and warp_graph_mode is None:
         return task
 
     def make_env() -> Env:
@@ -140,7 +141,7 @@ def with_physics(task: Task, timestep: float | None = None, max_contact_points: 
             raise InputError(f"--timestep, --max-contact-points and --impl change a robot's physics; {task.name} "
                              "has none")
         robot = env.cfg.panda if timestep is None else env.cfg.panda.at_timestep(timestep)
-        robot = dataclasses.replace(robot, impl=impl, worlds=worlds)
+        robot = dataclasses.replace(robot, impl=impl, worlds=worlds, warp_graph_mode=warp_graph_mode)
         if max_contact_points is not None:
             robot = dataclasses.replace(robot, max_contact_points=max_contact_points)
         return env.with_panda(robot)

@@ -66,6 +66,10 @@ def test_backend_errors(monkeypatch):
         backends.make_backend(model, None, "cuda")
     with pytest.raises(ValueError, match="MuJoCo Warp keeps every contact"):
         panda.PandaConfig(impl="warp", worlds=2, max_contact_points=32)
+    with pytest.raises(ValueError, match="warp_graph_mode 'WARP' is for impl='warp'"):
+        panda.PandaConfig(warp_graph_mode="WARP")
+    with pytest.raises(ValueError, match="unknown Warp graph mode 'STAGED': one of NONE, JAX, WARP, WARP_STAGED"):
+        backends.make_backend(model, None, "warp", worlds=2, warp_graph_mode="STAGED")
     monkeypatch.setattr(mjx_warp, "WARP_INSTALLED", False)
     with pytest.raises(ImportError, match=r"pip install -e \"\.\[warp\]\""):
         backends.make_backend(model, None, "warp", worlds=2)
@@ -81,3 +85,14 @@ def test_warp_reports_dropped_contacts_but_not_the_solver_limits():
                             .model.opt._impl.warn_overflow))
     assert not warn & (OverflowType.ITERATIONS | OverflowType.LS_ITERATIONS)
     assert warn & OverflowType.NARROWPHASE and warn & OverflowType.NEFC
+
+
+def test_warp_graph_mode_reaches_mjx():
+    """PandaConfig.warp_graph_mode (benchmarks/run.py --warp-graph-mode) is the mode MJX's Warp calls run in;
+    unset, MJX's default for the device (JAX on Warp's CPU device)."""
+    from warp import JaxCallableGraphMode
+
+    robot = lift.Lift().robot
+    modes = {mode: backends.make_backend(robot.mj_model, robot.model, "warp", worlds=2, warp_graph_mode=mode)
+             .model.opt._impl.graph_mode for mode in (None, "WARP_STAGED")}
+    assert modes == {None: JaxCallableGraphMode.JAX, "WARP_STAGED": JaxCallableGraphMode.WARP_STAGED}

@@ -68,8 +68,9 @@ def test_gpu_job_stages_are_command_lines_their_scripts_accept(plan, tmp_path):
     job = subprocess.run(["bash", "benchmarks/gpu_job.sh", "run", plan, str(tmp_path)], capture_output=True, text=True,
                          cwd=ROOT, env={**os.environ, "DRY": "1", "PYTHON": sys.executable}, check=True)
     stages = [line.split()[0] for line in open(tmp_path / "stages.txt")]
-    square_run = {"full": ["square_full"], "small": []}[plan]  # warp and tyro: in the dev extras
-    assert stages == [*square_run, "square_warp_8k"]
+    expected = {"full": ["square_full", "square_warp_8k"],  # warp and tyro: in the dev extras
+                "small": ["square_warp_8k", "square_warp_8k_staged"]}[plan]
+    assert stages == expected
     commands = [shlex.split(line)[1:] for line in job.stdout.splitlines() if line.startswith(sys.executable)]
     assert len(commands) == len(stages)
     for path, *argv in commands:

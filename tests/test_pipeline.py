@@ -146,6 +146,8 @@ def test_impl_option_sizes_warp_for_the_largest_call():
         pipeline.with_physics(lift_task, impl="warp")
     with pytest.raises(InputError, match="MuJoCo Warp keeps every contact"):  # Warp reads no contact cap
         pipeline.with_physics(lift_task, max_contact_points=32, impl="warp", worlds=worlds)
+    with pytest.raises(InputError, match="unknown Warp graph mode"):  # benchmarks/run.py --warp-graph-mode
+        pipeline.with_physics(lift_task, impl="warp", worlds=worlds, warp_graph_mode="staged")
 
 
 def test_compile_ahead_is_what_the_first_call_runs():
