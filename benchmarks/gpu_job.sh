@@ -42,7 +42,7 @@ run() {  # run PLAN DIR (PLAN empty: wait for $GJ/plan)
     fi
     local rows=(benchmarks/run.py --tasks square --envs 8192 --impl warp --timestep 0.005 --skip pretrain)
     stage square_warp_8k 450 "$PY" "${rows[@]}" --out "$dir/square_warp_8k.json"
-    # the same MLP rows with Warp's staged graphs, if Warp recaptures graphs per call in its default mode
+    # the MLP's rows again with Warp's staged graphs: whether fixed staging buffers make the Warp loop faster
     if [ "$plan" = small ]; then stage square_warp_8k_staged 300 "$PY" "${rows[@]}" --denoisers mlp \
       --warp-graph-mode WARP_STAGED --out "$dir/square_warp_8k_staged.json"; fi
   else echo "cannot import $missing: every stage runs on MuJoCo Warp, so none ran"; fi
