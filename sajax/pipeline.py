@@ -129,9 +129,9 @@ class Args:
 def with_physics(task: Task, timestep: float | None = None, max_contact_points: int | None = None,
                  impl: str = "jax", worlds: int | None = None, warp_graph_mode: str | None = None) -> Task:
     """``task`` with its robot's physics changed (``--timestep``, ``--max-contact-points``, ``--impl``, the last
-    for up to ``worlds`` envs per vmapped call, with Warp's calls graphed in ``warp_graph_mode``, PandaConfig's);
-    unchanged if none is given. Its demos are made in the changed
-    env too, so that they are what that physics does."""
+    for up to ``worlds`` envs per vmapped call, and on Warp ``warp_graph_mode``: PandaConfig's fields of those
+    names); unchanged if none is given. Its demos are made in the changed env too, so that they are what that
+    physics does."""
     if timestep is None and max_contact_points is None and impl == "jax" and warp_graph_mode is None:
         return task
 
