@@ -36,6 +36,41 @@ class Env(Protocol):
     def step(self, state: State, action: jax.Array) -> State: ...
 
 
+class FrameStack:
+    """An env whose observation is its last ``frames`` observations, oldest first: (frames * Do,).
+
+    Diffusion Policy and robomimic condition on two frames, so that the policy sees where in a motion (or a
+    pause) the demonstrator is, which one frame of positions cannot tell. A reset repeats its first
+    observation ``frames`` times, as ``data.stack_frames`` pads the start of a demo.
+    """
+
+    def __init__(self, env: Env, frames: int):
+        if frames < 1:
+            raise ValueError(f"frames must be at least 1, got {frames}")
+        self.env, self.frames = env, frames
+        self.frame_size = env.observation_size
+        self.observation_size = frames * env.observation_size
+        self.action_size, self.time_limit = env.action_size, env.time_limit
+
+    def __getattr__(self, name: str) -> Any:  # the wrapped env's task helpers (object_pose, cfg, ...)
+        if name == "env":  # not set yet (e.g. while unpickling): no recursion
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    def reset(self, key: jax.Array) -> State:
+        state = self.env.reset(key)
+        return state.replace(obs=jnp.tile(state.obs, self.frames))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        stepped = self.env.step(state, action)  # the wrapped step reads the physics, never the stacked obs
+        return stepped.replace(obs=jnp.concatenate([state.obs[self.frame_size:], stepped.obs]))
+
+
+def with_frames(env: Env, frames: int) -> Env:
+    """``env`` observing its last ``frames`` observations (itself for one frame)."""
+    return env if frames == 1 else FrameStack(env, frames)
+
+
 def strongly_typed(tree: Any) -> Any:
     """Strips weak types so that jitted steps see one signature and compile once (SPEC §7)."""
     return jax.tree.map(lambda x: jax.lax.convert_element_type(x, jnp.asarray(x).dtype) if hasattr(x, "dtype") else x,

@@ -92,16 +92,45 @@ def load_demos(path: str, obs_keys: Sequence[str] | None = None) -> list[dict[st
     return demos
 
 
+def stack_frames(demos: Sequence[dict[str, np.ndarray]], frames: int) -> list[dict[str, np.ndarray]]:
+    """Demos whose obs (T, frames * Do) hold the last ``frames`` observations at each step, oldest first; the
+    first step's observation stands in for the steps before the demo (as ``envs.core.FrameStack``'s reset)."""
+    if frames < 1:
+        raise InputError(f"frames must be at least 1, got {frames}")
+    if frames == 1:
+        return list(demos)
+    stacked = []
+    for demo in demos:
+        steps = np.arange(len(demo["obs"]))
+        past = [demo["obs"][np.maximum(steps - lag, 0)] for lag in range(frames - 1, -1, -1)]
+        stacked.append({**demo, "obs": np.concatenate(past, axis=-1)})
+    return stacked
+
+
+NORMALISERS = ("minmax", "std")
+
+
 @struct.dataclass
 class Normaliser:
-    """Min-max scaling of each dimension to [-1, 1] with the demonstrations' statistics."""
+    """An affine map of each dimension with the demonstrations' statistics: ``low`` goes to -1, ``high`` to +1.
+
+    "minmax" maps the demos' range onto [-1, 1] (what actions need: the sampler clips x0 to that box);
+    "std" maps mean -/+ one standard deviation there, so that a few outlying frames do not squeeze the rest of
+    a dimension into a narrow band.
+    """
 
     low: jax.Array
     high: jax.Array
 
     @classmethod
-    def fit(cls, x: np.ndarray) -> "Normaliser":
-        low, high = x.min(axis=0), x.max(axis=0)
+    def fit(cls, x: np.ndarray, how: str = "minmax") -> "Normaliser":
+        if how == "minmax":
+            low, high = x.min(axis=0), x.max(axis=0)
+        elif how == "std":
+            mean, std = x.mean(axis=0), x.std(axis=0)
+            low, high = mean - std, mean + std
+        else:
+            raise InputError(f"unknown normaliser {how!r}: choose one of {', '.join(NORMALISERS)}")
         pad = np.where(high - low < 1e-6, 1.0, 0.0)  # constant dimensions map to 0, not to inf
         return cls(low=jnp.asarray(low - pad, jnp.float32), high=jnp.asarray(high + pad, jnp.float32))
 
@@ -123,12 +152,13 @@ class ChunkDataset:
     action_norm: Normaliser
 
     @classmethod
-    def from_demos(cls, demos: Sequence[dict[str, np.ndarray]]) -> "ChunkDataset":
+    def from_demos(cls, demos: Sequence[dict[str, np.ndarray]], obs_normaliser: str = "minmax") -> "ChunkDataset":
+        """``obs_normaliser``: how observations are scaled (``Normaliser``); actions are always min-max."""
         obs = np.concatenate([d["obs"] for d in demos])
         actions = np.concatenate([d["actions"] for d in demos])
         lengths = np.asarray([len(d["actions"]) for d in demos])
         ends = np.repeat(np.cumsum(lengths) - 1, lengths).astype(np.int32)
-        obs_norm, action_norm = Normaliser.fit(obs), Normaliser.fit(actions)
+        obs_norm, action_norm = Normaliser.fit(obs, obs_normaliser), Normaliser.fit(actions)
         return cls(obs=obs_norm.normalise(jnp.asarray(obs)), actions=action_norm.normalise(jnp.asarray(actions)),
                    episode_end=jnp.asarray(ends), obs_norm=obs_norm, action_norm=action_norm)
 

@@ -95,3 +95,29 @@ def test_speed_augmented_batch_spans_the_tempo_range():
     _, fast = ds.sample(jax.random.key(0), 64, 2, 6, jnp.float32(3.0), jnp.float32(3.0))
     step = lambda c: np.asarray(ds.action_norm.denormalise(c))[:, 1, 0] - np.asarray(ds.action_norm.denormalise(c))[:, 0, 0]  # noqa: E731
     assert np.all(step(slow) <= 1 + 1e-5) and step(fast).max() == pytest.approx(3.0, abs=1e-4)
+
+
+def test_stack_frames_pads_the_start_with_the_first_observation():
+    demo = {"obs": np.arange(4, dtype=np.float32)[:, None] * [1.0, 10.0], "actions": np.zeros((4, 1), np.float32)}
+    (stacked,) = data.stack_frames([demo], 3)
+    np.testing.assert_array_equal(stacked["obs"][0], [0, 0, 0, 0, 0, 0])
+    np.testing.assert_array_equal(stacked["obs"][1], [0, 0, 0, 0, 1, 10])
+    np.testing.assert_array_equal(stacked["obs"][3], [1, 10, 2, 20, 3, 30])  # oldest first, the current frame last
+    assert data.stack_frames([demo], 1)[0] is demo
+    with pytest.raises(ValueError, match="frames must be at least 1"):
+        data.stack_frames([demo], 0)
+
+
+def test_std_normaliser_is_not_set_by_outliers():
+    """Min-max lets one outlying frame squeeze a dimension's other frames into a narrow band; "std" maps the
+    mean to 0 and one standard deviation to 1 whatever the outliers."""
+    x = np.random.default_rng(2).normal(5.0, 0.1, size=(1000, 1)).astype(np.float32)
+    x[0] = 50.0
+    minmax = np.asarray(data.Normaliser.fit(x).normalise(jnp.asarray(x)))
+    std = data.Normaliser.fit(x[1:], "std")
+    np.testing.assert_allclose(np.asarray(std.normalise(jnp.asarray([[5.0], [5.1]]))), [[-0.0], [1.0]], atol=0.1)
+    assert minmax[1:].std() < 0.01 and np.asarray(std.normalise(jnp.asarray(x[1:]))).std() == pytest.approx(1, abs=1e-3)
+    np.testing.assert_allclose(np.asarray(std.denormalise(std.normalise(jnp.asarray(x)))), x, rtol=1e-5)
+    with pytest.raises(ValueError, match="unknown normaliser"):
+        data.Normaliser.fit(x, "robust")
+    assert data.ChunkDataset.from_demos(toy_demos(), "std").obs_norm.low.shape == (toy_demos()[0]["obs"].shape[1],)

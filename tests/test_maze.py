@@ -102,3 +102,22 @@ def test_path_length_accumulates_the_distance_moved():
     state = STEP(at(0.5, 0.5), jnp.asarray([1.0, 0.5]))
     state = STEP(state, jnp.asarray([1.0, 0.8]))
     np.testing.assert_allclose(state.metrics["path_length"], 0.8, atol=1e-5)
+
+
+def test_frame_stack_observes_the_last_frames_oldest_first():
+    """core.with_frames: the obs is the last two positions; a reset (also the auto-reset of a chunk) repeats its
+    first one, as data.stack_frames pads a demo's start; the wrapped env's helpers stay reachable."""
+    assert core.with_frames(ENV, 1) is ENV
+    env = core.with_frames(ENV, 2)
+    assert env.observation_size == 4 and env.action_size == 2 and env.cfg is ENV.cfg
+    state = env.reset(jax.random.key(0))
+    np.testing.assert_array_equal(state.obs, jnp.tile(state.physics, 2))
+    stepped = jax.jit(env.step)(state, state.physics + 0.1)
+    np.testing.assert_allclose(stepped.obs, jnp.concatenate([state.physics, stepped.physics]), atol=1e-6)
+    goal = jnp.asarray(ENV.cfg.goal, jnp.float32)
+    near = state.replace(physics=goal - 0.01, obs=jnp.tile(goal - 0.01, 2))
+    after, outcome = jax.jit(lambda s, a: core.step_chunk(env, s, a))(near, jnp.broadcast_to(goal, (3, 2)))
+    assert bool(outcome.done) and outcome.final_obs.shape == (4,)  # reached the goal, then auto-reset
+    np.testing.assert_array_equal(after.obs, jnp.tile(after.physics, 2))
+    with pytest.raises(ValueError, match="frames must be at least 1"):
+        core.FrameStack(ENV, 0)
