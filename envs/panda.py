@@ -81,12 +81,21 @@ class PandaConfig:
 
 
 def load_scene(task_xml: str, base_pos: tuple[float, float, float],
-               max_contact_points: int | None = None, timestep: float | None = None) -> mujoco.MjModel:
+               max_contact_points: int | None = None, timestep: float | None = None,
+               geom_attributes: dict[str, dict[str, str]] | None = None) -> mujoco.MjModel:
     """The Panda of assets/panda.xml with a task's scene (a MJCF path) merged in and link0 moved to ``base_pos``;
     ``max_contact_points`` (if given) caps MJX's contacts per condim group; ``timestep`` (if given) replaces
-    the physics timestep of panda.xml."""
+    the physics timestep of panda.xml; ``geom_attributes`` {body: {attribute: value}} sets those MJCF attributes
+    on every geom of each named body of the task's scene (an object's material: density, friction, ...)."""
     robot = ET.parse(os.path.join(ASSETS, "panda.xml")).getroot()
     task = ET.parse(task_xml).getroot()
+    for body_name, attributes in (geom_attributes or {}).items():
+        body = task.find(f".//body[@name='{body_name}']")
+        if body is None:
+            raise ValueError(f"{task_xml} has no body {body_name!r}")
+        for geom in body.findall("geom"):
+            for attribute, value in attributes.items():
+                geom.set(attribute, value)
     for section in task:
         target = robot.find(section.tag)
         if target is None:
@@ -270,7 +279,7 @@ class PandaTask:
         self.cfg = cfg
         self.time_limit = cfg.time_limit
         model = load_scene(os.path.join(ASSETS, self.scene), cfg.panda.base_pos, cfg.panda.max_contact_points,
-                           cfg.panda.timestep)
+                           cfg.panda.timestep, self.geom_attributes())
         self.robot = Panda(model, cfg.panda)
         self.object_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, self.object_name)
         joint = model.body_jntadr[self.object_body]
@@ -296,6 +305,10 @@ class PandaTask:
     @functools.cached_property
     def observation_size(self) -> int:
         return int(jax.eval_shape(self.reset, jax.random.PRNGKey(0)).obs.shape[0])
+
+    def geom_attributes(self) -> dict[str, dict[str, str]]:
+        """MJCF attributes the task's config sets on its scene's geoms, by body (``load_scene``); none here."""
+        return {}
 
     def place(self, key: jax.Array, physics: PandaPhysics) -> PandaPhysics:
         raise NotImplementedError

@@ -34,7 +34,12 @@ class SquareConfig:
     peg_xy: tuple[float, float] = (0.23, 0.10)
     nut_x: tuple[float, float] = (-0.115, -0.11)
     nut_y: tuple[float, float] = (0.11, 0.225)
-    drop_height: float = 0.02  # the nut starts this far above the table and falls onto it
+    # robosuite's placement: the nut's bottom_site (0.05 below its centre) at 0.02 above the table, so its lower
+    # face starts 0.06 above the table and the nut falls onto it
+    drop_height: float = 0.06
+    # robosuite's square-nut.xml: on every box of the nut (its handle side has friction 0.2 torsional; all 0.1 here)
+    nut_material: tuple[tuple[str, str], ...] = (("density", "100"), ("friction", "0.95 0.3 0.1"), ("condim", "4"),
+                                                 ("solref", "0.02 1"), ("solimp", "0.998 0.998 0.001"))
     on_peg_xy: float = 0.03
     on_peg_height: float = 0.05
     release_distance: float = 0.0424  # robosuite: 1 - tanh(10 d) < 0.6
@@ -53,6 +58,9 @@ class Square(PandaTask):
         super().__init__(cfg or default_config())
         self.peg_xy = jnp.asarray(self.cfg.peg_xy, jnp.float32)
 
+    def geom_attributes(self) -> dict[str, dict[str, str]]:
+        return {self.object_name: dict(self.cfg.nut_material)}
+
     def place(self, key: jax.Array, physics: PandaPhysics) -> PandaPhysics:
         cfg = self.cfg
         pose = self.random_flat_pose(key, cfg.nut_x, cfg.nut_y, cfg.table_height + NUT_HALF_HEIGHT + cfg.drop_height)
@@ -67,6 +75,20 @@ class Square(PandaTask):
         on_peg = (jnp.all(jnp.abs(pos[:2] - self.peg_xy) < cfg.on_peg_xy)
                   & (pos[2] < cfg.table_height + cfg.on_peg_height))
         return on_peg & self.released(physics, cfg.release_distance)
+
+
+PHASES = ("lifted", "over the peg, lifted", "in the success region")
+LIFTED = 0.05  # m of nut above its resting height that count as lifted
+
+
+def phases(env: Square, pos: jax.Array) -> jax.Array:
+    """Which of PHASES the nut's position (..., 3) is in (..., 3): a rollout has reached a phase if any of its
+    steps is in it. Where pre-trained policies fail: before the grasp, on the way to the peg, or in the descent."""
+    height = pos[..., 2] - (env.cfg.table_height + NUT_HALF_HEIGHT)
+    over_peg = jnp.max(jnp.abs(pos[..., :2] - env.peg_xy), axis=-1) < env.cfg.on_peg_xy
+    lifted = height > LIFTED
+    return jnp.stack([lifted, lifted & over_peg, over_peg & (pos[..., 2] < env.cfg.table_height + env.cfg.on_peg_height)],
+                     axis=-1)
 
 
 def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:

@@ -29,7 +29,7 @@ def test_reset_matches_robosuite_square(env, states):
     assert obs.shape == (NUM, 23) and np.isfinite(obs).all()
     nut = obs[:, :3]
     assert ((nut[:, 0] >= -0.115) & (nut[:, 0] <= -0.11)).all() and ((nut[:, 1] >= 0.11) & (nut[:, 1] <= 0.225)).all()
-    np.testing.assert_allclose(nut[:, 2], 0.82 + 0.01 + 0.02, atol=1e-6)  # dropped from 2 cm above the table
+    np.testing.assert_allclose(nut[:, 2], 0.82 + 0.01 + 0.06, atol=1e-6)  # robosuite: its lower face 6 cm up, falling
     # the nut's pose in the eef frame maps back to its world pose
     eef_pos, eef_quat = obs[:, 14:17], rotations.xyzw_to_wxyz(jnp.asarray(obs[:, 17:21]))
     back = np.einsum("nij,nj->ni", np.asarray(rotations.quat_to_mat(eef_quat)), obs[:, 7:10]) + eef_pos
@@ -58,7 +58,8 @@ def test_square_experiment_smoke(tmp_path, monkeypatch):
     results = pipeline.run(experiment_task("square"), args)
     assert os.path.getsize(tmp_path / "out" / "summary.md") > 0
     assert [p["iteration"] for p in results["runs"]["noaccel"][0]["curve"]] == [0, 1, 2]
-    demos = data.load_demos(str(tmp_path / "runs" / "demos" / "square_smoke.hdf5"), panda.OBS_KEYS)
+    (demo_file,) = (tmp_path / "runs" / "demos").glob("square_*_smoke.hdf5")
+    demos = data.load_demos(str(demo_file), panda.OBS_KEYS)
     lengths = [len(d["actions"]) for d in demos]
     assert len(demos) == 4 and 110 <= np.mean(lengths) <= 190, lengths  # robomimic's Square demos: ~151 steps
     for demo in demos:
@@ -79,17 +80,18 @@ def test_demonstrator_stages_are_nested(env):
 
 
 def test_contact_cap_is_exact_while_few_contacts_touch(env):
-    """PandaConfig.max_contact_points: MJX's 104 Square contacts become 2 x 32, and with the nut settling on the
-    table (20 touching contacts) the capped physics follows the uncapped one."""
+    """PandaConfig.max_contact_points: MJX's 104 Square contacts (8 of condim 3, 96 of condim 4: the nut's and the
+    finger pads') become 8 + 32, and with the nut settling on the table (20 touching contacts) the capped physics
+    follows the uncapped one."""
     from mujoco.mjx._src.collision_driver import make_condim
 
     cfg = square.default_config()
     capped = env.with_max_contact_points(32)
-    assert len(make_condim(env.robot.mj_model)) == 104 and len(make_condim(capped.robot.mj_model)) == 64
+    assert len(make_condim(env.robot.mj_model)) == 104 and len(make_condim(capped.robot.mj_model)) == 40
     with pytest.raises(ValueError, match="max_contact_points"):
         panda.load_scene(os.path.join(panda.ASSETS, "square.xml"), cfg.panda.base_pos, max_contact_points=0)
 
-    def settle(e):  # 5 control steps holding the eef where it is: the nut falls 2 cm and lands
+    def settle(e):  # 5 control steps holding the eef where it is: the nut falls 6 cm and lands
         def run(key):  # the same key gives both envs the same start (the data's contact arrays differ in size)
             state = e.reset(key)
             hold = jnp.concatenate([e.robot.eef_pos(state.physics),
