@@ -4,7 +4,7 @@
     python experiments/can_dppo.py --seeds 1 --smoke --out runs/can_smoke   # CPU-sized check
     python experiments/can_dppo.py --denoiser unet                 # the paper's U-Net ([40, 80] channels)
 
-The first run writes 200 scripted demos to runs/demos/can.hdf5 (envs/can.py: demo_plan).
+The first run writes 200 scripted demos to runs/demos/can_<fingerprint>.hdf5 (envs/can.py: demo_plan).
 Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
 """
 

@@ -4,7 +4,7 @@
     python experiments/lift_dppo.py --method speedaug noaccel --seeds 4 --iterations 40 --out runs/lift
     python experiments/lift_dppo.py --demo-file my_robomimic_lift.hdf5   # your own demos (absolute actions)
 
-The first run writes 200 scripted demos to runs/demos/lift.hdf5 (envs/lift.py: demo_plan).
+The first run writes 200 scripted demos to runs/demos/lift_<fingerprint>.hdf5 (envs/lift.py: demo_plan).
 Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
 """
 

@@ -4,7 +4,7 @@
     python experiments/square_dppo.py --seeds 1 --smoke --out runs/square_smoke   # CPU-sized check
     python experiments/square_dppo.py --denoiser unet                 # the paper's U-Net ([64, 128] channels)
 
-The first run writes 200 scripted demos to runs/demos/square.hdf5 (envs/square.py: demo_plan).
+The first run writes 200 scripted demos to runs/demos/square_<fingerprint>.hdf5 (envs/square.py: demo_plan).
 Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
 """
 

@@ -12,6 +12,7 @@ writes results between them.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import threading
@@ -186,26 +187,45 @@ def sized(task: Task, args: Args) -> tuple[Task, Args]:
     return task, args
 
 
-def default_demo_file(task: Task, args: Args) -> str:
-    """runs/demos/<task>.hdf5; <task>_dt<timestep>.hdf5 for demos made under another physics timestep (a
-    contact cap changes nothing while it is exact, so its demos are shared); a --smoke run's few demos go
-    to <task>..._smoke.hdf5, where no full run picks them up."""
-    suffix = ("" if args.timestep is None else f"_dt{args.timestep:g}") + ("_smoke" if args.smoke else "")
-    return os.path.join("runs", "demos", f"{task.name}{suffix}.hdf5")
+# PandaConfig fields that change how the physics is stepped, not what it does (the contact cap: while exact)
+_STEPPING_FIELDS = ("impl", "worlds", "warp_graph_mode", "max_contact_points")
 
 
-def demo_file(task: Task, args: Args) -> str:
+def demo_fingerprint(env: Env) -> str:
+    """8 hex digits of what makes an env's demos: its config (scene, physics, object ranges, time limit) less
+    the fields that only change how the physics is stepped."""
+
+    def settings(cfg: Any) -> Any:
+        if not dataclasses.is_dataclass(cfg):
+            return cfg
+        return {f.name: settings(getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in _STEPPING_FIELDS}
+
+    text = json.dumps({"env": type(env).__name__, "config": settings(getattr(env, "cfg", None))}, sort_keys=True,
+                      default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:8]
+
+
+def default_demo_file(task: Task, args: Args, env: Env) -> str:
+    """runs/demos/<task>_<demo_fingerprint>.hdf5, so that demos made by another scene, physics (``--timestep``)
+    or demonstrator setting are never picked up; a --smoke run's few demos go to ..._smoke.hdf5, where no full
+    run picks them up."""
+    suffix = "_smoke" if args.smoke else ""
+    return os.path.join("runs", "demos", f"{task.name}_{demo_fingerprint(env)}{suffix}.hdf5")
+
+
+def demo_file(task: Task, args: Args, env: Env) -> str:
     """The demo file a run reads: ``--demo-file``, else ``default_demo_file``."""
-    return args.demo_file or default_demo_file(task, args)
+    return args.demo_file or default_demo_file(task, args, env)
 
 
 def load_or_make_demos(task: Task, args: Args) -> list:
     """``task`` must have ``args``' physics already (``with_physics``): missing demos are made in its env."""
-    path = demo_file(task, args)
     env = task.make_env()
+    path = demo_file(task, args, env)
     if not os.path.exists(path) and args.demo_file is None:
         demos = task.make_demos(env, args.demos or task.num_demos, 0)
-        data.save_demos(path, demos, task.obs_keys, task.obs_splits, {"env_name": task.name})
+        data.save_demos(path, demos, task.obs_keys, task.obs_splits,
+                        {"env_name": task.name, "fingerprint": demo_fingerprint(env)})
     demos = data.load_demos(path, task.obs_keys)
     obs_dim, action_dim = demos[0]["obs"].shape[1], demos[0]["actions"].shape[1]
     if (obs_dim, action_dim) != (env.observation_size, env.action_size):
@@ -217,7 +237,7 @@ def load_or_make_demos(task: Task, args: Args) -> list:
 def make_demo_file(task: Task, args: Args) -> dict:
     """``--demos-only``: the demo file ``args``' run would read, made if missing; its path and number of demos."""
     task, args = sized(task, args)
-    return {"demo_file": demo_file(task, args), "demos": len(load_or_make_demos(task, args))}
+    return {"demo_file": demo_file(task, args, task.make_env()), "demos": len(load_or_make_demos(task, args))}
 
 
 LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",

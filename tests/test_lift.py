@@ -1,7 +1,6 @@
 """The Panda, its OSC controller and gripper, the Lift port and its scripted demonstrator (CPU-sized)."""
 
 import functools
-import os
 
 import jax
 import jax.numpy as jnp
@@ -149,7 +148,7 @@ def test_lift_experiment_runs_end_to_end(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     args = pipeline.Args(method=("speedaug", "noaccel"), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
     results = pipeline.run(experiment_task("lift"), args)
-    assert os.path.getsize(tmp_path / "runs" / "demos" / "lift_smoke.hdf5") > 0  # never the full run's file
+    assert [p.name for p in (tmp_path / "runs" / "demos").iterdir()][0].endswith("_smoke.hdf5")  # never the full run's file
     saved = json.load(open(tmp_path / "out" / "results.json"))
     for method in ("speedaug", "noaccel"):
         curve = saved["runs"][method][0]["curve"]

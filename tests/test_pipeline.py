@@ -4,6 +4,7 @@ import dataclasses
 import json
 import os
 
+import h5py
 import numpy as np
 import pytest
 from conftest import experiment_task, maze_task
@@ -41,7 +42,7 @@ def test_outputs_are_written(tiny_run):
     for name in ("results.json", "log.csv", "curves.png", "summary.md", "config.json"):
         assert os.path.getsize(root / "out" / name) > 0
     assert json.load(open(root / "out" / "results.json"))["runs"]["noaccel"][0]["seed"] == 0
-    assert os.path.exists(root / "runs" / "demos" / "maze.hdf5")
+    assert list((root / "runs" / "demos").glob("maze_*.hdf5"))
     curve = results["runs"]["noaccel"][0]["curve"]
     assert [p["iteration"] for p in curve] == [0, 12, 24]
     assert json.load(open(root / "out" / "config.json"))["args"]["iterations"] == 24
@@ -78,7 +79,8 @@ def test_bad_arguments_fail_early():
 def test_demos_only_makes_the_demo_file_and_stops(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     made = pipeline.main(maze_task(), ["--demos-only", "--demos", "6", "--out", "out", "--no-progress"])
-    assert made == {"demo_file": os.path.join("runs", "demos", "maze.hdf5"), "demos": 6}
+    fingerprint = pipeline.demo_fingerprint(maze_task().make_env())
+    assert made == {"demo_file": os.path.join("runs", "demos", f"maze_{fingerprint}.hdf5"), "demos": 6}
     assert len(data.load_demos(made["demo_file"], maze_task().obs_keys)) == 6
     assert not os.path.exists("out")  # no run started
 
@@ -105,7 +107,8 @@ def test_minibatch_larger_than_an_iteration_is_rejected():
 
 def test_physics_options_change_the_env_and_its_demos(tmp_path, monkeypatch):
     """--timestep / --max-contact-points rebuild a robot task's env; missing demos are made in that env and go
-    to their own file (demos of another timestep are another physics' motions)."""
+    to their own file: the file name carries a fingerprint of the env's config, so demos of another timestep
+    (another physics' motions) or scene are never picked up, while the contact cap (exact) shares them."""
     lift_task = experiment_task("lift")
     assert pipeline.with_physics(lift_task) is lift_task
     seen = []
@@ -120,10 +123,15 @@ def test_physics_options_change_the_env_and_its_demos(tmp_path, monkeypatch):
                                make_demos=fake_demos)
     monkeypatch.chdir(tmp_path)
     assert len(pipeline.load_or_make_demos(task, args)) == 2
-    assert os.path.exists(os.path.join("runs", "demos", "lift_dt0.005.hdf5"))
-    assert pipeline.default_demo_file(task, pipeline.Args()) == os.path.join("runs", "demos", "lift.hdf5")
-    assert pipeline.default_demo_file(task, pipeline.Args(smoke=True)).endswith("lift_smoke.hdf5")  # 4 demos
     (env,) = seen
+    made = pipeline.default_demo_file(task, args, env)
+    assert os.path.exists(made) and made.startswith(os.path.join("runs", "demos", "lift_"))
+    assert data.load_demos(made) and json.loads(h5py.File(made)["data"].attrs["env_args"])["fingerprint"] in made
+    default_env = lift_task.make_env()
+    assert pipeline.default_demo_file(lift_task, pipeline.Args(), default_env) != made  # another timestep
+    capped = pipeline.with_physics(lift_task, max_contact_points=16).make_env()
+    assert pipeline.demo_fingerprint(capped) == pipeline.demo_fingerprint(default_env)  # an exact cap shares them
+    assert pipeline.default_demo_file(task, pipeline.Args(smoke=True), env).endswith("_smoke.hdf5")  # 4 demos
     assert env.robot.mj_model.opt.timestep == 0.005 and env.cfg.panda.substeps == 10
     assert env.cfg.panda.max_contact_points == 16
     with pytest.raises(InputError, match="timestep must divide"):
