@@ -63,6 +63,19 @@ class Can(PandaTask):
         return inside & self.released(physics, self.cfg.release_distance)
 
 
+PHASES = ("lifted", "over the goal quadrant, lifted", "in the goal region")
+LIFTED = 0.05  # m of can above its resting height that count as lifted
+
+
+def phases(env: Can, pos: jax.Array) -> jax.Array:
+    """Which of PHASES the can's position (..., 3) is in (..., 3): a rollout has reached a phase if any of its
+    steps is in it."""
+    low, high = jnp.asarray(env.cfg.goal_low), jnp.asarray(env.cfg.goal_high)
+    lifted = pos[..., 2] - (env.cfg.floor_height + CAN_HALF_HEIGHT) > LIFTED
+    over_goal = jnp.all((pos[..., :2] > low[:2]) & (pos[..., :2] < high[:2]), axis=-1)
+    return jnp.stack([lifted, lifted & over_goal, jnp.all((pos > low) & (pos < high), axis=-1)], axis=-1)
+
+
 def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:
     """Above the can, down, close, lift over the walls, carry to a point of the goal quadrant, lower, open, leave.
 

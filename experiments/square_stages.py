@@ -30,8 +30,7 @@ from sajax.errors import InputError
 from sajax.rollout import Normalisers, act_and_step
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-LIFTED = 0.05  # m of nut above its resting height that count as lifted
-STAGES = ("lifted", "over the peg, lifted", "in the success region", "success")
+STAGES = square.PHASES + ("success",)
 
 
 def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
@@ -55,12 +54,10 @@ def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
 def reached_stages(env: square.Square, nut: np.ndarray, alive: np.ndarray, success: np.ndarray) -> dict[str, float]:
     """Fraction of episodes that reach each of STAGES, from the nut's positions (T, E, 3) while ``alive`` (T, E)
     and whether each episode succeeded (E,)."""
-    height = nut[..., 2] - (env.cfg.table_height + square.NUT_HALF_HEIGHT)  # above its resting height
-    over_peg = np.abs(nut[..., :2] - np.asarray(env.peg_xy)).max(axis=-1) < env.cfg.on_peg_xy
-    lifted = alive & (height > LIFTED)
-    in_region = alive & over_peg & (nut[..., 2] < env.cfg.table_height + env.cfg.on_peg_height)
-    reached = [lifted.any(0), (lifted & over_peg).any(0), in_region.any(0) | success, success]
-    return {name: float(r.mean()) for name, r in zip(STAGES, reached)}
+    inside = np.asarray(square.phases(env, nut)) & alive[..., None]  # (T, E, P)
+    reached = list(inside.any(axis=0).T)
+    reached[-1] = reached[-1] | success  # a success ends the episode inside the region, maybe between chunks
+    return {name: float(r.mean()) for name, r in zip(STAGES, reached + [success])}
 
 
 def stages(env, policy, params, norms, episodes: int, key: jax.Array) -> dict[str, float]:

@@ -583,8 +583,11 @@ def load_script(path: str):
     """A script of the repository (experiments/, benchmarks/: not an installed package) as a module."""
     import importlib.util
 
+    import sys
+
     spec = importlib.util.spec_from_file_location(os.path.splitext(os.path.basename(path))[0], path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
 

@@ -102,3 +102,27 @@ def test_contact_cap_is_exact_while_few_contacts_touch(env):
     settled = np.asarray(settle(env))
     np.testing.assert_allclose(settled[2], 0.82 + 0.01, atol=2e-3)  # landed: its boxes' contacts carry it
     np.testing.assert_allclose(np.asarray(settle(capped)), settled, atol=1e-5)
+
+
+def test_phases_follow_the_nut_from_the_table_to_the_peg(env):
+    """square.PHASES, as experiments/imitation.py and square_stages.py tally them: resting, lifted off to the
+    side, lifted over the peg, down around the peg."""
+    rest, peg = 0.82 + square.NUT_HALF_HEIGHT, (0.23, 0.10)
+    path = jnp.asarray([[-0.11, 0.17, rest], [-0.11, 0.17, rest + 0.1], [*peg, rest + 0.1], [*peg, rest + 0.005]])
+    np.testing.assert_array_equal(np.asarray(square.phases(env, path)),
+                                  [[False, False, False], [True, False, False], [True, True, False], [False, False, True]])
+
+
+def test_robosuite_nut_material_and_the_legacy_one(env):
+    """SquareConfig.nut_material reaches every box of the nut: robosuite's density 100 makes a 16 g nut (SPEC),
+    the earlier scene's density 1000 one ten times heavier."""
+    nut = env.object_body
+    model = env.robot.mj_model
+    assert model.body_mass[nut] == pytest.approx(0.0158, rel=0.03)
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == nut]
+    assert len(geoms) == 5 and all(model.geom_condim[g] == 4 for g in geoms)
+    np.testing.assert_allclose(model.geom_friction[geoms], [[0.95, 0.3, 0.1]] * 5)
+    heavy = square.Square(square.SquareConfig(nut_material=(("density", "1000"),), drop_height=0.02))
+    assert heavy.robot.mj_model.body_mass[nut] == pytest.approx(10 * model.body_mass[nut], rel=1e-4)
+    with pytest.raises(ValueError, match="no body"):
+        panda.load_scene(os.path.join(panda.ASSETS, "square.xml"), env.cfg.panda.base_pos, geom_attributes={"bolt": {}})
