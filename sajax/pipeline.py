@@ -582,7 +582,6 @@ def resumed_args(args: Args) -> Args:
 def load_script(path: str):
     """A script of the repository (experiments/, benchmarks/: not an installed package) as a module."""
     import importlib.util
-
     import sys
 
     spec = importlib.util.spec_from_file_location(os.path.splitext(os.path.basename(path))[0], path)
