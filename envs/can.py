@@ -29,8 +29,14 @@ CAN_HALF_HEIGHT = 0.04
 class CanConfig:
     panda: PandaConfig = PandaConfig(base_pos=(-0.5, -0.1, 0.912))
     floor_height: float = 0.82  # both bins' floors
-    can_x: tuple[float, float] = (-0.02, 0.22)
-    can_y: tuple[float, float] = (-0.42, -0.08)
+    # robosuite's placement in bin 1 (centre (0.1, -0.25), 0.39 x 0.49): 0.05 in from each side and the can's
+    # horizontal radius (0.0354, its horizontal_radius_site) more
+    can_x: tuple[float, float] = (-0.0104, 0.2104)
+    can_y: tuple[float, float] = (-0.4104, -0.0896)
+    # robosuite's can.xml: a 16 g can; its solref time constant 0.001 is below two physics steps, where MuJoCo
+    # (and MJX) raise it to two steps, as in robosuite
+    can_material: tuple[tuple[str, str], ...] = (("density", "100"), ("friction", "0.95 0.3 0.1"), ("condim", "4"),
+                                                 ("solref", "0.001 1"), ("solimp", "0.998 0.998 0.001"))
     goal_low: tuple[float, float, float] = (0.1, 0.28, 0.80)
     goal_high: tuple[float, float, float] = (0.295, 0.525, 0.90)
     release_distance: float = 0.0424
@@ -48,6 +54,9 @@ class Can(PandaTask):
 
     def __init__(self, cfg: CanConfig | None = None):
         super().__init__(cfg or default_config())
+
+    def geom_attributes(self) -> dict[str, dict[str, str]]:
+        return {self.object_name: dict(self.cfg.can_material)}
 
     def place(self, key: jax.Array, physics: PandaPhysics) -> PandaPhysics:
         cfg = self.cfg

@@ -27,9 +27,21 @@ def test_reset_matches_robosuite_can(env, states):
     obs = np.asarray(states.obs)
     assert obs.shape == (NUM, 23) and np.isfinite(obs).all()
     pos = obs[:, :3]
-    assert ((pos[:, 0] >= -0.02) & (pos[:, 0] <= 0.22)).all() and ((pos[:, 1] >= -0.42) & (pos[:, 1] <= -0.08)).all()
+    assert ((pos[:, 0] >= -0.0104) & (pos[:, 0] <= 0.2104)).all() and ((pos[:, 1] >= -0.4104) & (pos[:, 1] <= -0.0896)).all()
     np.testing.assert_allclose(pos[:, 2], 0.82 + 0.04 + 0.001, atol=1e-6)  # standing on bin 1's floor
     np.testing.assert_allclose(env.robot.mj_model.body_pos[env.robot.mj_model.body("link0").id], [-0.5, -0.1, 0.912])
+
+
+def test_can_and_bins_as_robosuite_s(env):
+    """robosuite's can.xml material (a 16 g can, condim 4) and bin 2's two dividers."""
+    model = env.robot.mj_model
+    can_geom = model.geom("can")
+    assert abs(model.body_mass[model.body("can").id] - 100 * np.pi * 0.025 ** 2 * 0.08) < 2e-3  # a 12-gon, not a cylinder
+    assert can_geom.condim[0] == 4
+    np.testing.assert_allclose(can_geom.friction, [0.95, 0.3, 0.1])
+    np.testing.assert_allclose(can_geom.solimp[:3], [0.998, 0.998, 0.001])
+    for name in ("bin2_x_divider", "bin2_y_divider"):
+        np.testing.assert_allclose(model.geom(name).pos[:2], [0.1, 0.28])
 
 
 def test_success_is_the_goal_quadrant_with_the_gripper_away(env, states):

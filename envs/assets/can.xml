@@ -1,6 +1,7 @@
-<!-- robosuite's PickPlaceCan: two bins (floors at z = 0.82, walls 0.1 m high) and a can. The can is a
-     12-sided convex prism of the can's radius and height: MJX has no cylinder-box collision, and a capsule
-     would not stand. Bin 1 holds the can at the start; success is the can in bin 2's far quadrant. -->
+<!-- robosuite's PickPlaceCan: two bins (floors at z = 0.82, walls 0.1 m high; bin 2 split into four
+     compartments) and a can. The can is a 12-sided convex prism of the can's radius and height: MJX has no
+     cylinder-box collision, and a capsule would not stand. Bin 1 holds the can at the start; success is the
+     can in bin 2's far quadrant. -->
 <mujoco model="can">
   <default>
     <default class="bin">
@@ -24,10 +25,13 @@
     <geom name="bin2_xhi" type="box" size="0.005 0.245 0.05" pos="0.2950 0.2800 0.870" class="bin"/>
     <geom name="bin2_ylo" type="box" size="0.195 0.005 0.05" pos="0.1000 0.0350 0.870" class="bin"/>
     <geom name="bin2_yhi" type="box" size="0.195 0.005 0.05" pos="0.1000 0.5250 0.870" class="bin"/>
+    <!-- robosuite's bin 2 is split into four compartments by two crossing dividers as high as its walls -->
+    <geom name="bin2_x_divider" type="box" size="0.195 0.01 0.05" pos="0.1000 0.2800 0.870" class="bin"/>
+    <geom name="bin2_y_divider" type="box" size="0.01 0.245 0.05" pos="0.1000 0.2800 0.870" class="bin"/>
     <body name="can" pos="0.1 -0.25 0.861">
       <freejoint name="can"/>
-      <geom name="can" type="mesh" mesh="can" density="500" rgba="0.8 0.2 0.2 1" contype="3" conaffinity="3"
-            friction="1 0.005 0.0001"/>
+      <!-- density, friction and contact parameters: CanConfig.can_material -->
+      <geom name="can" type="mesh" mesh="can" rgba="0.8 0.2 0.2 1" contype="3" conaffinity="3"/>
     </body>
   </worldbody>
   <contact>
