@@ -3,7 +3,7 @@
     python benchmarks/cpu_fusion_flag.py [--steps 20] [--batch 1]
 
 Each setting runs in a fresh process, since XLA reads XLA_FLAGS only when its backend starts.
-Expect milliseconds per step with the fix and up to seconds without it (SPEC §7).
+Expect milliseconds per step with the fix and up to seconds without it.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def time_step(steps: int, batch: int) -> dict:
     data = jax.vmap(lambda q: mjx.make_data(model).replace(qpos=q))(
         jax.numpy.linspace(0.0, 0.5, batch)[:, None] * jax.numpy.ones((batch, model.nq))
     )
-    step = jax.jit(jax.vmap(lambda d: mjx.step(model, d)))  # the model is closed over (SPEC §7)
+    step = jax.jit(jax.vmap(lambda d: mjx.step(model, d)))  # the model is closed over: a constant, not traced per call
     start = time.perf_counter()
     # Twice: make_data's weak-typed leaves come back strongly typed, and that second signature compiles too.
     data = jax.block_until_ready(step(step(data)))

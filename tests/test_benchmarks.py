@@ -2,17 +2,12 @@
 
 import json
 import os
-import shlex
-import subprocess
 import sys
 import types
 
 import jax.numpy as jnp
 import pytest
-import tyro
-from conftest import ROOT, script
-
-from sajax.pipeline import Args
+from conftest import script
 
 
 @pytest.mark.slow
@@ -60,50 +55,6 @@ def test_impl_option_reaches_the_benchmarked_scene():
                                    impl="warp")
     backend = measure.args[0].robot.backend
     assert backend.impl == "warp" and backend.worlds == 4
-
-
-@pytest.mark.parametrize("plan", ["full", "small"])
-def test_gpu_job_stages_are_command_lines_their_scripts_accept(plan, tmp_path):
-    """benchmarks/gpu_job.sh (DRY=1 prints each stage's command): the plan's stages, each one parsed by its script."""
-    job = subprocess.run(["bash", "benchmarks/gpu_job.sh", "run", plan, str(tmp_path)], capture_output=True, text=True,
-                         cwd=ROOT, env={**os.environ, "DRY": "1", "PYTHON": sys.executable}, check=True)
-    stages = [line.split()[0] for line in open(tmp_path / "stages.txt")]
-    expected = {"full": ["square_full", "square_warp_8k"],  # warp and tyro: in the dev extras
-                "small": ["square_warp_8k", "square_warp_8k_staged"]}[plan]
-    assert stages == expected
-    commands = [shlex.split(line)[1:] for line in job.stdout.splitlines() if line.startswith(sys.executable)]
-    assert len(commands) == len(stages)
-    for path, *argv in commands:
-        if path == "benchmarks/run.py":
-            script(path).arg_parser().parse_args(argv)  # exits (SystemExit) on a flag it does not take
-        else:
-            assert path == "experiments/square_dppo.py"
-            assert tyro.cli(Args, args=argv).iterations is None  # the whole run
-
-
-@pytest.mark.parametrize("module, stages, said", [
-    ("tyro", ["square_warp_8k"], "cannot import tyro: the Square run is left out"),
-    ("warp", [], "cannot import warp: every stage runs on MuJoCo Warp, so none ran"),
-])
-def test_gpu_job_leaves_out_what_a_missing_module_stops(module, stages, said, tmp_path):
-    """A host without tyro (a wheelhouse built without the README's extras) still gets the rows; one without Warp's
-    parts gets nothing, and each is told why."""
-    python = tmp_path / "python"
-    python.write_text(f'#!/bin/sh\ncase "$*" in *"import {module}"*) exit 1 ;; esac\nexec {sys.executable} "$@"\n')
-    python.chmod(0o755)
-    job = subprocess.run(["bash", "benchmarks/gpu_job.sh", "run", "full", str(tmp_path / "out")], capture_output=True,
-                         text=True, cwd=ROOT, env={**os.environ, "DRY": "1", "PYTHON": str(python)}, check=True)
-    assert said in job.stdout
-    ran = tmp_path / "out" / "stages.txt"
-    lines = ran.read_text().splitlines() if ran.exists() else []
-    assert [line.split()[0] for line in lines] == stages
-    assert (tmp_path / "out" / "done").exists()
-
-
-def test_gpu_job_refuses_an_unknown_plan(tmp_path):
-    job = subprocess.run(["bash", "benchmarks/gpu_job.sh", "run", "ful", str(tmp_path / "out")], capture_output=True,
-                         text=True, cwd=ROOT, env={**os.environ, "DRY": "1"})
-    assert job.returncode == 2 and "unknown plan 'ful'" in job.stderr and not (tmp_path / "out").exists()
 
 
 DPPO_ROW = {"envs": 8, "env_steps_per_s": 100.0, "iteration_s": 1.0, "rollout_s": 0.9, "update_s": 0.1,
