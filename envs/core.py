@@ -72,7 +72,8 @@ def with_frames(env: Env, frames: int) -> Env:
 
 
 def strongly_typed(tree: Any) -> Any:
-    """Strips weak types so that jitted steps see one signature and compile once (SPEC §7)."""
+    """Strips weak types so that jitted steps see one signature and compile once (a weak-typed leaf would
+    retrace the step on its second call)."""
     return jax.tree.map(lambda x: jax.lax.convert_element_type(x, jnp.asarray(x).dtype) if hasattr(x, "dtype") else x,
                         tree)
 

@@ -70,8 +70,8 @@ class PandaConfig:
 
     def at_timestep(self, timestep: float) -> "PandaConfig":
         """The same robot with physics steps of ``timestep`` s: control stays at 20 Hz and the gripper closes
-        as fast per second, so only the integration gets coarser (SPEC allows such a preset if the scripted
-        demos still succeed)."""
+        as fast per second, so only the integration gets coarser (a preset for speed, valid where the scripted
+        demos still succeed as often)."""
         control_dt = self.timestep * self.substeps
         substeps = round(control_dt / timestep) if timestep > 0 else 0
         if substeps < 1 or abs(substeps * timestep - control_dt) > 1e-9:

@@ -5,7 +5,7 @@
     python experiments/demo_stats.py --task square --num 64 --speeds 1 1.5 --timestep 0.005   # a physics preset
 
 Speed 3 plays the same motions three times faster (the gripper keeps its physical closing time): it shows
-that the demos are slow on purpose and a x3 speed-up is physically possible (SPEC §5).
+that the demos are slow on purpose and a x3 speed-up is physically possible.
 """
 
 from __future__ import annotations

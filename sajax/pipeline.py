@@ -53,7 +53,7 @@ class Task:
     speedtuning: SpeedTuningConfig = SpeedTuningConfig()
     speedtuning_horizon: int = 32  # SpeedTuning's prediction horizon (paper: 6 for the maze, 32 otherwise)
     demo_path_length: Callable[[dict], float] | None = None  # the reference of path efficiency, per demo
-    num_demos: int = 200  # demos generated when the demo file is missing (SPEC §5)
+    num_demos: int = 200  # demos generated when the demo file is missing (robomimic's 200 per task)
     iterations: int = 60  # DPPO iterations when --iterations is unset
 
 

@@ -1,8 +1,9 @@
 """Process-wide XLA settings that must be in place before JAX initialises a backend.
 
-XLA's CPU fusion emitters make vmapped MJX steps several hundred times slower on CPU (SPEC §7;
-jax issue 33761, mujoco issue 2957). XLA reads ``XLA_FLAGS`` once, when the first backend starts,
-so the flag is appended at import time of ``sajax`` / ``envs``, before anything touches a device.
+XLA's CPU fusion emitters make vmapped MJX steps several hundred times slower on CPU (about 480x for
+64 vmapped Panda + cube envs on a 2-core machine; jax issue 33761, mujoco issue 2957). XLA reads
+``XLA_FLAGS`` once, when the first backend starts, so the flag is appended at import time of ``sajax`` /
+``envs``, before anything touches a device.
 
 It is skipped where the CPU is not the platform (``JAX_PLATFORMS`` excludes it, or a GPU / TPU plugin
 of jax is installed and ``JAX_PLATFORMS`` does not ask for the CPU), where the installed jaxlib does

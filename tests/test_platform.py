@@ -1,4 +1,4 @@
-"""The CPU XLA fix is applied by the package itself, before JAX starts (SPEC §7)."""
+"""The CPU XLA fix is applied by the package itself, before JAX starts."""
 
 import json
 import os

@@ -114,7 +114,7 @@ def test_phases_follow_the_nut_from_the_table_to_the_peg(env):
 
 
 def test_robosuite_nut_material_and_the_legacy_one(env):
-    """SquareConfig.nut_material reaches every box of the nut: robosuite's density 100 makes a 16 g nut (SPEC),
+    """SquareConfig.nut_material reaches every box of the nut: robosuite's density 100 makes a 16 g nut,
     the earlier scene's density 1000 one ten times heavier."""
     nut = env.object_body
     model = env.robot.mj_model
