@@ -39,7 +39,7 @@ def test_physics_options_reach_the_benchmarked_scene():
     (key, measure, _), = bench.parts("square", experiment_task("square"), ["raw", "dppo", "pretrain"], ["mlp"], [16],
                                      max_contact_points=32, timestep=0.005)
     env = measure.args[0]
-    assert key == "env" and len(make_condim(env.robot.mj_model)) == 64 and not measure.keywords["raw"]
+    assert key == "env" and len(make_condim(env.robot.mj_model)) == 8 + 32 and not measure.keywords["raw"]  # condim 3, 4
     assert env.robot.mj_model.opt.timestep == 0.005 and env.cfg.panda.substeps == 10
     (_, measure, _), = bench.parts("maze", experiment_task("maze"), ["dppo", "pretrain"], ["mlp"], [16],
                                    max_contact_points=32, timestep=0.005)
