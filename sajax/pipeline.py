@@ -57,6 +57,9 @@ class Task:
     iterations: int = 60  # DPPO iterations when --iterations is unset
 
 
+EVAL_EVERY = 10  # iterations between evaluations where --eval-every is not given
+
+
 @dataclasses.dataclass(frozen=True)
 class Args:
     """Command-line arguments shared by every experiment file (defaults come from the task)."""
@@ -74,8 +77,8 @@ class Args:
     """parallel envs per seed during fine-tuning (task default if unset)"""
     iterations: int | None = None
     """DPPO iterations (task default if unset: enough env steps for the paper's No-Accel to reach the task's goal)"""
-    eval_every: int = 10
-    """iterations between evaluations"""
+    eval_every: int | None = None
+    """iterations between evaluations (10 if unset; a resumed run keeps its own)"""
     eval_episodes: int = 400
     """rollouts per evaluation"""
     pretrain_steps: int | None = None
@@ -117,7 +120,7 @@ class Args:
         checks = [(self.vmax >= 1.0, f"--vmax must be >= 1 (1 = no acceleration), got {self.vmax}"),
                   (self.v >= 1.0, f"--v must be >= 1, got {self.v}"),
                   (self.seeds >= 1, f"--seeds must be >= 1, got {self.seeds}"),
-                  ((self.iterations is None or self.iterations >= 1) and self.eval_every >= 1,
+                  (all(n is None or n >= 1 for n in (self.iterations, self.eval_every)),
                    "--iterations and --eval-every must be >= 1"),
                   (self.eval_episodes >= 1, "--eval-episodes must be >= 1"),
                   (self.timestep is None or self.timestep > 0, f"--timestep must be > 0, got {self.timestep}"),
@@ -254,8 +257,9 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     """
     started = time.perf_counter()
     task, args = sized(task, args)
-    if args.iterations is None:
-        args = dataclasses.replace(args, iterations=task.iterations)  # config.json saves the number
+    if args.iterations is None or args.eval_every is None:  # config.json saves the numbers a resume keeps
+        args = dataclasses.replace(args, iterations=task.iterations if args.iterations is None else args.iterations,
+                                   eval_every=EVAL_EVERY if args.eval_every is None else args.eval_every)
     checkpoints = os.path.join(args.out, "checkpoints")
     if os.path.isdir(checkpoints) and os.listdir(checkpoints) and not resume:
         raise InputError(f"{args.out} holds checkpoints of an earlier run: continue it with --resume {args.out} "
@@ -571,12 +575,15 @@ def saved_run(run_dir: str) -> tuple[dict, Args]:
 
 
 def resumed_args(args: Args) -> Args:
-    """The saved ``Args`` of the run in ``args.resume``, with the loop lengths and progress of ``args``
-    (without --iterations: the saved run's)."""
+    """The saved ``Args`` of the run in ``args.resume``, with the loop lengths and progress of ``args`` where
+    given (--iterations, --eval-every; the saved run's otherwise)."""
     saved = saved_run(args.resume)[1]
-    iterations = saved.iterations if args.iterations is None else args.iterations
-    return dataclasses.replace(saved, out=args.resume, resume=None, iterations=iterations, eval_every=args.eval_every,
-                               progress=args.progress)
+
+    def given_or_saved(name: str):
+        return getattr(saved if getattr(args, name) is None else args, name)
+
+    return dataclasses.replace(saved, out=args.resume, resume=None, iterations=given_or_saved("iterations"),
+                               eval_every=given_or_saved("eval_every"), progress=args.progress)
 
 
 def load_script(path: str):

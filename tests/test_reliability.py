@@ -4,13 +4,19 @@ import csv
 import dataclasses
 import json
 import os
+import random
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import maze_task
+from conftest import ROOT
+from tiny_maze import SPEC, tiny_task
 
 import sajax  # noqa: F401
 from envs import core, maze
@@ -20,8 +26,6 @@ from sajax.errors import InputError
 from sajax.io import write_json
 from sajax.policy import PolicySpec
 from sajax.rollout import Normalisers
-
-SPEC = PolicySpec(obs_dim=2, action_dim=2, horizon=4, exec_horizon=2, denoiser="mlp", mlp_hidden=(32, 32))
 
 
 class BreaksPastX(maze.Maze):
@@ -94,10 +98,22 @@ def test_pretraining_saves_on_its_interval_and_after_the_last_call(tmp_path):
         assert sorted(os.listdir(out)) == saved
 
 
-def load_task():
-    return dataclasses.replace(maze_task(), policy=SPEC,
-                               pretrain=pretrain.PretrainConfig(steps=100, steps_per_call=50, batch_size=32),
-                               dppo=dppo.DPPOConfig(num_envs=8, steps_per_iter=4, minibatch_size=64, epochs=2))
+load_task = tiny_task
+# every flag a resumed run must keep without being told: the evaluation interval is not the default's
+TINY_ARGV = ["--method", "speedaug", "noaccel", "--seeds", "1", "--iterations", "4", "--eval-every", "2",
+             "--eval-episodes", "16", "--demos", "4", "--no-progress"]
+
+
+def killed_run(out, delay_s: float) -> int:
+    """Runs the tiny experiment's command line in a child process and SIGKILLs it ``delay_s`` after its
+    iteration-2 checkpoint appears (or lets it finish first); the child's exit status."""
+    child = subprocess.Popen([sys.executable, os.path.join(ROOT, "tests", "tiny_maze.py"), *TINY_ARGV, "--out", str(out)],
+                             cwd=out.parent, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    while not (out / "checkpoints" / "dppo" / "2").exists() and child.poll() is None:
+        time.sleep(0.02)
+    time.sleep(delay_s)
+    child.send_signal(signal.SIGKILL)
+    return child.wait()
 
 
 @pytest.fixture(scope="module")
@@ -107,21 +123,21 @@ def runs(tmp_path_factory):
     os.chdir(root)
     try:
         task = load_task()
-        args = lambda out, iters: pipeline.Args(method=("speedaug", "noaccel"), seeds=1, iterations=iters,  # noqa: E731
-                                                eval_every=2, eval_episodes=16, demos=4, out=str(root / out),
-                                                progress=False)
-        whole = pipeline.run(task, args("whole", 4))
-        again = pipeline.run(task, args("again", 4))
-        pipeline.run(task, args("split", 2))  # as if killed after its iteration-2 checkpoint
-        # as if killed after the pre-trained policies' evaluation (the iteration-0 checkpoint)
-        shutil.copytree(root / "split", root / "split0")
-        shutil.rmtree(root / "split0" / "checkpoints" / "dppo" / "2")
-        resume = lambda out: pipeline.run(  # noqa: E731
-            task, pipeline.resumed_args(dataclasses.replace(args("x", 4), resume=str(root / out))), resume=True)
-        resumed, resumed_from_0 = resume("split"), resume("split0")
+        whole = pipeline.main(task, TINY_ARGV + ["--out", str(root / "whole")])
+        again = pipeline.main(task, TINY_ARGV + ["--out", str(root / "again")])
+        delay_s = random.uniform(0.0, 1.0)  # a random point of the last iterations (or after the end)
+        status = killed_run(root / "killed", delay_s)
+        assert status in (0, -signal.SIGKILL), status
+        # as if killed after the pre-trained policies' evaluation: only the iteration-0 checkpoint is left
+        shutil.copytree(root / "killed", root / "killed0")
+        for step in os.listdir(root / "killed0" / "checkpoints" / "dppo"):
+            if step != "0":
+                shutil.rmtree(root / "killed0" / "checkpoints" / "dppo" / step)
+        resume = lambda out: pipeline.main(task, ["--resume", str(root / out)])  # noqa: E731  (no other flag)
+        resumed, resumed_from_0 = resume("killed"), resume("killed0")
     finally:
         os.chdir(cwd)
-    return root, whole, again, resumed, resumed_from_0
+    return root, whole, again, resumed, resumed_from_0, f"killed {delay_s:.2f} s after its iteration-2 checkpoint"
 
 
 def log_rows(log_path):
@@ -138,17 +154,17 @@ def curves(results):
 
 @pytest.mark.slow
 def test_same_seed_same_results(runs):
-    _, whole, again, _, _ = runs
+    _, whole, again, *_ = runs
     assert curves(whole) == curves(again)
 
 
 @pytest.mark.slow
 def test_interrupted_and_resumed_run_matches_the_uninterrupted_one(runs):
-    root, whole, _, resumed, resumed_from_0 = runs
-    for out, results in (("split", resumed), ("split0", resumed_from_0)):
-        assert curves(results) == curves(whole), out
+    root, whole, _, resumed, resumed_from_0, when = runs
+    for out, results in (("killed", resumed), ("killed0", resumed_from_0)):
+        assert curves(results) == curves(whole), (out, when)
         rows = log_rows(root / out / "log.csv")
-        assert without_wall_clock(rows) == without_wall_clock(log_rows(root / "whole" / "log.csv")), out
+        assert without_wall_clock(rows) == without_wall_clock(log_rows(root / "whole" / "log.csv")), (out, when)
         # the wall clock adds up over the kill and resume: it never goes back
         clock = [float(row["finetune_s"]) for row in rows if row["method"] == "speedaug"]
         assert clock == sorted(clock) and clock[0] > 0, (out, clock)
@@ -161,10 +177,12 @@ def test_a_used_output_directory_is_not_overwritten(runs):
         pipeline.run(load_task(), pipeline.Args(seeds=1, iterations=2, out=str(root / "whole"), progress=False))
 
 
-def test_resume_keeps_the_saved_number_of_iterations_unless_given(tmp_path):
-    write_json(str(tmp_path / "config.json"), {"args": dataclasses.asdict(pipeline.Args(iterations=7))})
-    assert pipeline.resumed_args(pipeline.Args(resume=str(tmp_path))).iterations == 7
-    assert pipeline.resumed_args(pipeline.Args(resume=str(tmp_path), iterations=9)).iterations == 9
+def test_resume_keeps_the_saved_loop_lengths_unless_given(tmp_path):
+    write_json(str(tmp_path / "config.json"), {"args": dataclasses.asdict(pipeline.Args(iterations=7, eval_every=5))})
+    saved = pipeline.resumed_args(pipeline.Args(resume=str(tmp_path)))
+    assert (saved.iterations, saved.eval_every) == (7, 5)
+    given = pipeline.resumed_args(pipeline.Args(resume=str(tmp_path), iterations=9, eval_every=3))
+    assert (given.iterations, given.eval_every) == (9, 3)
 
 
 def test_cli_reports_bad_input_in_one_line(tmp_path):
