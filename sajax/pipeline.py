@@ -15,6 +15,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import sys
 import threading
 import time
 import warnings
@@ -95,9 +96,10 @@ class Args:
     max_contact_points: int | None = None
     """robot tasks: cap MJX-JAX's contacts per condim group (exact while no more touch at once; Square: 32; Warp
     keeps every contact, so not with --impl warp)"""
-    impl: Literal["jax", "warp"] = "jax"
+    impl: Literal["auto", "jax", "warp"] = "auto"
     """robot tasks: the MJX implementation that steps the physics; warp: MuJoCo Warp (NVIDIA GPUs, one device;
-    pip install -e ".[warp]"), the same physics as jax to float precision"""
+    pip install -e ".[warp]"), the same physics as jax to float precision; auto: warp where it imports on an
+    NVIDIA GPU (and no --max-contact-points asks for MJX-JAX's cap), jax otherwise"""
     out: str = "runs/experiment"
     """output directory: results.json, log.csv, curves.png, summary.md, config.json"""
     progress: bool = True
@@ -160,8 +162,7 @@ def with_physics(task: Task, timestep: float | None = None, max_contact_points: 
 def most_envs_per_call(task: Task, args: Args) -> int:
     """An upper bound on the envs one vmapped call steps (MuJoCo Warp allocates contact slots for all of them
     at once): every lane's training envs or evaluation rollouts, or the demonstrator's batch."""
-    lanes = len(dppo_lanes(args)) + ("speedtuning" in args.method) * args.seeds
-    return max(lanes * max(args.num_envs or task.dppo.num_envs, args.eval_episodes), 2 * (args.demos or task.num_demos))
+    return max(lane_count(args) * max(args.num_envs or task.dppo.num_envs, args.eval_episodes), 2 * (args.demos or task.num_demos))
 
 
 def smoke_sized(task: Task) -> Task:
@@ -179,9 +180,42 @@ def smoke_sized(task: Task) -> Task:
         dppo=dataclasses.replace(task.dppo, num_envs=4, steps_per_iter=2, minibatch_size=32, epochs=1))
 
 
+CPU_SIZED_ENV_STEPS = 1_000_000  # robot env steps a CPU run may take before the run says it is sized for a GPU
+
+
+def gpu_sized_notice(env: Env, args: Args, ft_cfg: dppo.DPPOConfig, policy: PolicySpec, lanes: int) -> str | None:
+    """What a robot run sized for a GPU says at once when it starts on a CPU (None where it fits a CPU): on two
+    CPU cores the robot scenes step a few hundred control steps per second, on a GPU hundreds of thousands."""
+    if jax.default_backend() != "cpu" or args.smoke or not hasattr(env, "with_panda"):
+        return None
+    env_steps = lanes * args.iterations * ft_cfg.num_envs * ft_cfg.steps_per_iter * policy.exec_horizon
+    if env_steps < CPU_SIZED_ENV_STEPS:
+        return None
+    return (f"note: this run is sized for a GPU ({lanes} lanes x {ft_cfg.num_envs} envs x {args.iterations} "
+            f"iterations, {env_steps / 1e6:.0f}M env steps): on this CPU it would take days, on one H100 / H200 "
+            f"minutes to an hour (the 4-seed Square run: 18 min, docs/PERFORMANCE.md). --smoke runs the same "
+            f"pipeline at a CPU size in minutes.")
+
+
+def resolved_impl(task: Task, args: Args) -> str:
+    """``--impl auto``: MuJoCo Warp for a robot task on an NVIDIA GPU where warp-lang imports (the fastest
+    physics there) unless ``--max-contact-points`` asks for MJX-JAX's cap; MJX-JAX otherwise."""
+    import importlib.util
+
+    if not on_nvidia_gpu() or args.max_contact_points is not None or importlib.util.find_spec("warp") is None:
+        return "jax"
+    return "warp" if hasattr(task.make_env(), "with_panda") else "jax"
+
+
+def on_nvidia_gpu() -> bool:
+    return jax.default_backend() == "gpu" and "nvidia" in jax.devices()[0].device_kind.lower()
+
+
 def sized(task: Task, args: Args) -> tuple[Task, Args]:
     """``task`` with ``args``' physics, and both at the CPU sizes of ``--smoke`` where it is set."""
     args.validate()
+    if args.impl == "auto":  # config.json records what it resolved to, so that a resumed run keeps it
+        args = dataclasses.replace(args, impl=resolved_impl(task, args))
     task = with_physics(task, args.timestep, args.max_contact_points, args.impl, most_envs_per_call(task, args))
     if args.smoke:
         # the sizes come from smoke_sized(task): unset the flags that would override them
@@ -269,6 +303,9 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     ft_cfg = dataclasses.replace(task.dppo, num_envs=args.num_envs or task.dppo.num_envs)
     ft_cfg.minibatches(task.policy.finetuned_steps)  # validates sizes before any work
     policy = dataclasses.replace(task.policy, denoiser=args.denoiser or task.policy.denoiser)
+    env = task.make_env()
+    if notice := gpu_sized_notice(env, args, ft_cfg, policy, lane_count(args)):
+        print(notice, file=sys.stderr, flush=True)
     write_json(os.path.join(args.out, "config.json"), {"task": task.name, "args": dataclasses.asdict(args),
                                                        "policy": dataclasses.asdict(policy),
                                                        "pretrain": dataclasses.asdict(pre_cfg),
@@ -282,7 +319,6 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     timings = {"demos_s": time.perf_counter() - demos_started}
     dataset = data.ChunkDataset.from_demos(demos)
     norms = Normalisers(obs=dataset.obs_norm, action=dataset.action_norm)
-    env = task.make_env()
 
     mesh = sharding.make_mesh(args.devices, args.seed_shards)
     ctx = _Context(task, args, policy, env, norms, dataset, demos, pre_cfg, checkpoints, mesh)
@@ -343,6 +379,11 @@ class _Phase:
     iterate: Callable  # vmapped, unjitted: state -> (state, metrics)
     evaluate: Callable  # vmapped, jitted: (state, keys) -> results
     shardings: Callable[[Any], Any]
+
+
+def lane_count(args: Args) -> int:
+    """Every lane of the run: the DPPO phase's and SpeedTuning's."""
+    return len(dppo_lanes(args)) + ("speedtuning" in args.method) * args.seeds
 
 
 def dppo_lanes(args: Args) -> list[tuple[str, int]]:
@@ -578,7 +619,6 @@ def resumed_args(args: Args) -> Args:
     """The saved ``Args`` of the run in ``args.resume``, with the loop lengths and progress of ``args`` where
     given (--iterations, --eval-every; the saved run's otherwise)."""
     saved = saved_run(args.resume)[1]
-
     def given_or_saved(name: str):
         return getattr(saved if getattr(args, name) is None else args, name)
 

@@ -140,6 +140,30 @@ def test_physics_options_change_the_env_and_its_demos(tmp_path, monkeypatch):
         pipeline.with_physics(maze_task(), timestep=0.005)
 
 
+def test_a_gpu_sized_robot_run_says_so_at_once_on_a_cpu():
+    """The user's `python experiments/lift_dppo.py` on a CPU: the run says it is sized for a GPU and points to
+    --smoke; a --smoke run and the maze, CPU-sized, say nothing."""
+    lift, maze = experiment_task("lift"), maze_task()
+    args = pipeline.Args(iterations=lift.iterations)
+    notice = pipeline.gpu_sized_notice(lift.make_env(), args, lift.dppo, lift.policy, pipeline.lane_count(args))
+    assert "sized for a GPU (6 lanes x 1024 envs x 120 iterations" in notice and "--smoke" in notice
+    smoke = dataclasses.replace(args, smoke=True)
+    assert pipeline.gpu_sized_notice(lift.make_env(), smoke, lift.dppo, lift.policy, 6) is None
+    assert pipeline.gpu_sized_notice(maze.make_env(), dataclasses.replace(args, iterations=maze.iterations), maze.dppo,
+                                     maze.policy, 6) is None
+
+
+def test_auto_impl_is_warp_on_an_nvidia_gpu_for_robots_only(monkeypatch):
+    """--impl auto (the default) resolves to MJX-JAX on this CPU; on an NVIDIA GPU with warp-lang, to MuJoCo Warp
+    for a robot task unless --max-contact-points asks for MJX-JAX's cap, and to MJX-JAX for the maze."""
+    lift, maze = experiment_task("lift"), maze_task()
+    assert not pipeline.on_nvidia_gpu() and pipeline.resolved_impl(lift, pipeline.Args()) == "jax"
+    monkeypatch.setattr(pipeline, "on_nvidia_gpu", lambda: True)
+    assert pipeline.resolved_impl(lift, pipeline.Args()) == "warp"
+    assert pipeline.resolved_impl(lift, pipeline.Args(max_contact_points=32)) == "jax"
+    assert pipeline.resolved_impl(maze, pipeline.Args()) == "jax"
+
+
 def test_impl_option_sizes_warp_for_the_largest_call():
     """--impl warp steps a robot task on MuJoCo Warp, with contact slots for the most envs a call steps: every
     lane's training envs or evaluation rollouts (here 2 methods x 3 seeds x 400 rollouts), or the demo batch."""
