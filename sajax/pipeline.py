@@ -89,10 +89,11 @@ class Args:
     demos: int | None = None
     """demonstrations to generate when the demo file is missing (task default if unset)"""
     demo_file: str | None = None
-    """your robomimic-layout HDF5 file; by default runs/demos/<task>.hdf5, generated when missing"""
+    """your robomimic-layout HDF5 file; by default runs/demos/<task>_<fingerprint of the env config>.hdf5,
+    generated when missing"""
     timestep: float | None = None
     """robot tasks: the physics timestep in s (default robosuite's 0.002; it must divide the 0.05 s control
-    step, which stays); a coarser one is faster; its demos are made under it (runs/demos/<task>_dt<s>.hdf5)"""
+    step, which stays); a coarser one is faster; its demos are made under it (their own demo file)"""
     max_contact_points: int | None = None
     """robot tasks: cap MJX-JAX's contacts per condim group (exact while no more touch at once; Square: 32; Warp
     keeps every contact, so not with --impl warp)"""
