@@ -108,7 +108,9 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased):
     (_, _, success, length, reached), _ = jax.lax.scan(chunk, carry, jax.random.split(jax.random.fold_in(key, 1),
                                                                                        num_chunks))
     yaw = jax.vmap(lambda p: rotations.yaw_of(env.object_pose(p)[1]))(start.physics)
-    return success, length, jnp.mod(yaw, 2 * jnp.pi), reached
+    # phases are read at chunk starts, and a success ends the episode inside a chunk, before the next read:
+    # a success has passed every phase (the object cannot reach the goal region without being lifted over it)
+    return success, length, jnp.mod(yaw, 2 * jnp.pi), reached | success[:, None]
 
 
 def summarise(success, length, yaw, reached, phase_names) -> dict:
