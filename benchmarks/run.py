@@ -40,7 +40,7 @@ from sajax import data, dppo, pipeline, pretrain, report
 from sajax.checkpoint import Checkpointer
 from sajax.io import write_json
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers, collect
+from sajax.rollout import collect
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -188,7 +188,7 @@ def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_poi
         task = pipeline.with_physics(task, timestep, max_contact_points, impl, max(envs), warp_graph_mode)
     env = task.make_env()
     dataset = synthetic_dataset(env)
-    norms = Normalisers(dataset.obs_norm, dataset.action_norm)
+    norms = dataset.normalisers
     todo = []
     if "env" not in skip:
         todo.append(("env", functools.partial(env_steps_per_second, env, steps=BENCH[name]["steps"],

@@ -30,7 +30,7 @@ from envs import can, core, rotations, square
 from sajax import data, pipeline, pretrain, report
 from sajax.errors import InputError
 from sajax.io import write_json
-from sajax.rollout import Normalisers, act_and_step
+from sajax.rollout import act_and_step
 
 PHASED = {"square": square, "can": can}  # tasks whose rollouts are also tallied by phase
 YAW_BINS = 12
@@ -131,7 +131,7 @@ def main(args: Args) -> dict:
     env = core.with_frames(task.make_env(), args.obs_history)
     demos = pipeline.load_or_make_demos(task, pipeline.Args(demo_file=args.demo_file, demos=args.demos))
     dataset = data.ChunkDataset.from_demos(data.stack_frames(demos, args.obs_history), args.obs_normaliser)
-    norms = Normalisers(dataset.obs_norm, dataset.action_norm)
+    norms = dataset.normalisers
     policy = dataclasses.replace(task.policy, obs_dim=env.observation_size,
                                  denoiser=args.denoiser or task.policy.denoiser)
     cfg = dataclasses.replace(task.pretrain, steps=args.pretrain_steps or task.pretrain.steps,

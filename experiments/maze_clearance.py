@@ -19,7 +19,6 @@ import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import maze
 from sajax import data, evaluate, pretrain
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers
 
 LANES = (("noaccel", 1.0, 1.0), ("accel 3", 3.0, 3.0), ("speedaug 3", 1.0, 3.0), ("accel 4", 4.0, 4.0))
 
@@ -40,7 +39,7 @@ def main() -> None:
         env_cfg = dataclasses.replace(maze.default_config(), demo_clearance=clearance)
         demos = maze.make_demos(args.demos, 0, env_cfg, progress=False)
         dataset = data.ChunkDataset.from_demos(demos)
-        norms = Normalisers(dataset.obs_norm, dataset.action_norm)
+        norms = dataset.normalisers
         state, _ = pretrain.pretrain(cfg, spec, dataset, jax.random.split(jax.random.key(0), len(LANES)), lo, hi,
                                      progress=False)
         env = maze.Maze(env_cfg)

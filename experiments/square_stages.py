@@ -27,7 +27,7 @@ from envs import scripted, square
 from sajax import data, pipeline, pretrain
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
-from sajax.rollout import Normalisers, act_and_step
+from sajax.rollout import act_and_step
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STAGES = square.PHASES + ("success",)
@@ -48,7 +48,7 @@ def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
     checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints", "pretrain"))
     state, _ = pipeline.pretrain_dppo_lanes(args, lanes, policy, cfg, dataset, checkpointer)
     done = checkpointer.latest_step() * cfg.steps_per_call  # an earlier call may have gone beyond cfg.steps
-    return lanes, policy, state.ema_params, Normalisers(dataset.obs_norm, dataset.action_norm), done
+    return lanes, policy, state.ema_params, dataset.normalisers, done
 
 
 def reached_stages(env: square.Square, nut: np.ndarray, alive: np.ndarray, success: np.ndarray) -> dict[str, float]:

@@ -142,6 +142,14 @@ class Normaliser:
 
 
 @struct.dataclass
+class Normalisers:
+    """A policy's observation and action scalings, fitted on its demos."""
+
+    obs: Normaliser
+    action: Normaliser
+
+
+@struct.dataclass
 class ChunkDataset:
     """All demos flattened, so that a batch of (demo, t) chunks is one gather on device."""
 
@@ -161,6 +169,10 @@ class ChunkDataset:
         obs_norm, action_norm = Normaliser.fit(obs, obs_normaliser), Normaliser.fit(actions)
         return cls(obs=obs_norm.normalise(jnp.asarray(obs)), actions=action_norm.normalise(jnp.asarray(actions)),
                    episode_end=jnp.asarray(ends), obs_norm=obs_norm, action_norm=action_norm)
+
+    @property
+    def normalisers(self) -> Normalisers:
+        return Normalisers(obs=self.obs_norm, action=self.action_norm)
 
     @property
     def size(self) -> int:

@@ -22,10 +22,11 @@ from flax import struct
 
 from envs.core import Env, State
 from sajax import diffusion, losses
+from sajax.data import Normalisers
 from sajax.errors import InputError
 from sajax.networks import Critic
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers, Transition, collect
+from sajax.rollout import Transition, collect
 
 
 @dataclasses.dataclass(frozen=True)

@@ -14,8 +14,9 @@ import jax
 import jax.numpy as jnp
 
 from envs.core import Env
+from sajax.data import Normalisers
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers, TempoFn, act_and_step
+from sajax.rollout import TempoFn, act_and_step
 
 
 def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, finetuned: Any, key: jax.Array,

@@ -34,7 +34,6 @@ from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
 from sajax.io import write_json
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers
 
 Method = Literal["speedaug", "noaccel", "accel", "demospeedup", "speedtuning"]
 
@@ -319,7 +318,7 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
     demos = load_or_make_demos(task, args)
     timings = {"demos_s": time.perf_counter() - demos_started}
     dataset = data.ChunkDataset.from_demos(demos)
-    norms = Normalisers(obs=dataset.obs_norm, action=dataset.action_norm)
+    norms = dataset.normalisers
 
     mesh = sharding.make_mesh(args.devices, args.seed_shards)
     ctx = _Context(task, args, policy, env, norms, dataset, demos, pre_cfg, checkpoints, mesh)
@@ -360,7 +359,7 @@ class _Context:
     args: Args
     policy: PolicySpec
     env: Env
-    norms: Normalisers
+    norms: data.Normalisers
     dataset: data.ChunkDataset
     demos: list
     pre_cfg: pretrain.PretrainConfig

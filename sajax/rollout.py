@@ -14,7 +14,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from envs.core import Env, State, step_chunk
-from sajax.data import Normaliser
+from sajax.data import Normalisers
 from sajax.policy import PolicySpec
 from sajax.tempo import accel
 
@@ -34,12 +34,6 @@ class Transition:
     diverged: jax.Array  # () bool, the physics broke (NaN / inf) and the episode was cut
     tempo: jax.Array  # () the tempo the chunk was executed at (1 unless a tempo_fn chose one)
     final_metrics: dict[str, jax.Array]  # the env's episode metrics at the chunk's end, before an auto-reset
-
-
-@struct.dataclass
-class Normalisers:
-    obs: Normaliser
-    action: Normaliser
 
 
 TempoFn = Callable[[jax.Array, jax.Array], jax.Array]  # (normalised obs (N, Do), key) -> tempo (N,)

@@ -10,7 +10,6 @@ import sajax  # noqa: F401
 from envs import maze
 from sajax import data, dppo, sharding
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers
 
 SPEC = PolicySpec(obs_dim=2, action_dim=2, horizon=4, exec_horizon=2, denoiser="mlp", mlp_hidden=(32, 32))
 
@@ -18,7 +17,7 @@ SPEC = PolicySpec(obs_dim=2, action_dim=2, horizon=4, exec_horizon=2, denoiser="
 def run(num_devices: int, seed_shards: int) -> list[float]:
     ds = data.ChunkDataset.from_demos(maze.make_demos(3, progress=False))
     cfg = dppo.DPPOConfig(num_envs=8, steps_per_iter=4, minibatch_size=64, epochs=2, actor_lr=1e-3)
-    init, iterate = dppo.make_finetune(cfg, SPEC, maze.Maze(), Normalisers(ds.obs_norm, ds.action_norm))
+    init, iterate = dppo.make_finetune(cfg, SPEC, maze.Maze(), ds.normalisers)
     keys = jax.random.split(jax.random.key(0), 2)
     state = jax.vmap(init)(keys, jax.vmap(SPEC.init)(keys))
     mesh = sharding.make_mesh(num_devices, seed_shards)

@@ -9,7 +9,7 @@ from envs import maze
 from sajax import data
 from sajax.baselines import demospeedup, speedtuning
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers, Transition
+from sajax.rollout import Transition
 
 
 def test_kde_entropy_tracks_the_gaussian_entropy():
@@ -69,7 +69,7 @@ def test_speedtuning_iteration_learns_without_nan():
     ds = data.ChunkDataset.from_demos(maze.make_demos(3, progress=False))
     cfg = speedtuning.SpeedTuningConfig(num_envs=8, steps_per_iter=4, updates_per_iter=5, batch_size=16,
                                         capacity=256, hidden=(32, 32), bins=11)
-    init, iterate, greedy = speedtuning.make_speedtuning(cfg, spec, maze.Maze(), Normalisers(ds.obs_norm, ds.action_norm))
+    init, iterate, greedy = speedtuning.make_speedtuning(cfg, spec, maze.Maze(), ds.normalisers)
     state = init(jax.random.key(0), spec.init(jax.random.key(1)))
     step = jax.jit(iterate)
     for _ in range(3):

@@ -7,10 +7,9 @@ import numpy as np
 
 import sajax  # noqa: F401  (applies the CPU XLA fix first)
 from envs.core import State, finish_step
-from sajax.data import Normaliser
+from sajax.data import Normaliser, Normalisers
 from sajax.evaluate import evaluate, steps_to_goal
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers
 
 
 class Countdown:

@@ -25,7 +25,6 @@ from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
 from sajax.io import write_json
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers
 
 
 class BreaksPastX(maze.Maze):
@@ -58,7 +57,7 @@ def test_diverged_envs_are_counted_and_the_update_stays_finite():
     demos = maze.make_demos(3, progress=False)
     ds = data.ChunkDataset.from_demos(demos)
     cfg = dppo.DPPOConfig(num_envs=8, steps_per_iter=4, minibatch_size=64, epochs=1)
-    init, iterate = dppo.make_finetune(cfg, SPEC, env, Normalisers(ds.obs_norm, ds.action_norm))
+    init, iterate = dppo.make_finetune(cfg, SPEC, env, ds.normalisers)
     state = init(jax.random.key(0), SPEC.init(jax.random.key(1)))
     step = jax.jit(iterate)
     for _ in range(3):

@@ -24,9 +24,10 @@ import optax
 from flax import struct
 
 from envs.core import Env, State
+from sajax.data import Normalisers
 from sajax.networks import mish
 from sajax.policy import PolicySpec
-from sajax.rollout import Normalisers, Transition, collect
+from sajax.rollout import Transition, collect
 
 
 @dataclasses.dataclass(frozen=True)
