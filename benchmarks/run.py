@@ -36,7 +36,7 @@ import numpy as np
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import rotations
-from sajax import data, dppo, pipeline, pretrain, report
+from sajax import data, dppo, pipeline, platform, pretrain, report
 from sajax.checkpoint import Checkpointer
 from sajax.io import write_json
 from sajax.policy import PolicySpec
@@ -250,6 +250,7 @@ def arg_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> dict:
+    platform.enable_compilation_cache()
     args = arg_parser().parse_args(argv)
     device = jax.devices()[0]
     results = {"device": getattr(device, "device_kind", str(device)), "platform": device.platform,
@@ -274,9 +275,8 @@ def main(argv: list[str] | None = None) -> dict:
 
 def plot(path: str, results: dict) -> None:
     """Control steps/s against env count, one panel per task: env, raw physics and each DPPO loop."""
-    plt = report.pyplot()
     tasks = results["tasks"]
-    fig, axes = plt.subplots(1, len(tasks), figsize=(4.5 * len(tasks), 3.8), squeeze=False)
+    fig, axes = report.subplots(1, len(tasks), figsize=(4.5 * len(tasks), 3.8), squeeze=False)
     for ax, (name, row) in zip(axes[0], tasks.items()):
         lines = {"env step": ("env", "steps_per_s"), "raw MJX physics": ("env", "raw_steps_per_s"),
                  **{f"DPPO loop ({key.split('_')[1]})": (key, "env_steps_per_s") for key in row if key.startswith("dppo_")}}

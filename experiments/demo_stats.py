@@ -16,7 +16,7 @@ import os
 import time
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
-from sajax import pipeline
+from sajax import pipeline, platform
 from sajax.errors import InputError
 from sajax.io import write_json
 
@@ -24,6 +24,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def main() -> None:
+    platform.enable_compilation_cache()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", nargs="+", default=["lift"], choices=["lift", "can", "square"])
     parser.add_argument("--num", type=int, default=200)

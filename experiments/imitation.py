@@ -27,7 +27,7 @@ import numpy as np
 
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
 from envs import can, core, rotations, square
-from sajax import data, pipeline, pretrain, report
+from sajax import data, pipeline, platform, pretrain, report
 from sajax.errors import InputError
 from sajax.io import write_json
 from sajax.rollout import act_and_step
@@ -126,6 +126,7 @@ def summarise(success, length, yaw, reached, phase_names) -> dict:
 
 
 def main(args: Args) -> dict:
+    platform.enable_compilation_cache()
     task = experiment(args)
     lanes = [(m, s) for m in args.method for s in range(args.seeds)]
     env = core.with_frames(task.make_env(), args.obs_history)

@@ -17,13 +17,14 @@ import jax.numpy as jnp
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import maze
-from sajax import data, evaluate, pretrain
+from sajax import data, evaluate, platform, pretrain
 from sajax.policy import PolicySpec
 
 LANES = (("noaccel", 1.0, 1.0), ("accel 3", 3.0, 3.0), ("speedaug 3", 1.0, 3.0), ("accel 4", 4.0, 4.0))
 
 
 def main() -> None:
+    platform.enable_compilation_cache()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clearance", type=float, nargs="+", default=[0.25, 0.15, 0.08])
     parser.add_argument("--demos", type=int, default=60)

@@ -24,7 +24,7 @@ import numpy as np
 
 import sajax  # noqa: F401  (the CPU XLA flag, before JAX initialises)
 from envs import scripted, square
-from sajax import data, pipeline, pretrain
+from sajax import data, pipeline, platform, pretrain
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
 from sajax.rollout import act_and_step
@@ -90,6 +90,7 @@ def print_row(name: str, reached: dict[str, float]) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    platform.enable_compilation_cache()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", nargs="?", help="a square_dppo.py run directory (config.json + checkpoints/pretrain)")
     parser.add_argument("--demonstrator", type=float, nargs="+", metavar="SPEED",

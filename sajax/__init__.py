@@ -3,7 +3,6 @@
 from sajax import platform as _platform
 
 _platform.apply_cpu_fusion_fix()  # before anything below imports and starts JAX
-_platform.enable_compilation_cache()
 
 from sajax.diffusion import chain_log_prob, cosine_schedule, eps_loss, q_sample, sample_chain, step_log_prob
 from sajax.losses import DenoisingBatch, DPPOLossConfig, clip_schedule, dppo_loss, gae

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs.core import Env
-from sajax import data, dppo, evaluate, pretrain, report, sharding
+from sajax import data, dppo, evaluate, platform, pretrain, report, sharding
 from sajax.baselines import speedtuning
 from sajax.baselines.demospeedup import DemoSpeedupConfig, frame_tempos
 from sajax.baselines.speedtuning import SpeedTuningConfig
@@ -168,10 +168,9 @@ def most_envs_per_call(task: Task, args: Args) -> int:
 def smoke_sized(task: Task) -> Task:
     """A CPU-sized copy of ``task`` (``--smoke``): what runs is the same code, only smaller."""
 
-    def make_env() -> Env:
+    def make_env() -> Env:  # a new env from a changed config: the task's own env is never modified
         env = task.make_env()
-        env.time_limit = min(env.time_limit, 40)
-        return env
+        return type(env)(dataclasses.replace(env.cfg, time_limit=min(env.cfg.time_limit, 40)))
 
     return dataclasses.replace(
         task, make_env=make_env, num_demos=4,
@@ -648,6 +647,7 @@ def main(task: Task, argv: Sequence[str] | None = None) -> dict:
     results (``--demos-only``: the demo file's path and its number of demos)."""
     import tyro
 
+    platform.enable_compilation_cache()
     try:
         args = tyro.cli(Args, args=argv, description=f"SpeedAug / DPPO on {task.name}")
         if args.demos_only:

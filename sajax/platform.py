@@ -73,7 +73,9 @@ def apply_cpu_fusion_fix() -> bool:
 
 
 def enable_compilation_cache() -> None:
-    """Persists compiled programs across processes (tests, repeated experiment runs)."""
+    """Persists compiled programs across processes (repeated runs, tests): the command-line tools call it, a
+    notebook or script of your own may. ``SAJAX_COMPILE_CACHE`` moves it from ~/.cache/sajax/xla,
+    ``SAJAX_NO_COMPILE_CACHE=1`` turns it off."""
     if os.environ.get("SAJAX_NO_COMPILE_CACHE", "0") not in ("", "0"):
         return
     import jax

@@ -46,8 +46,7 @@ def write_csv(path: str, rows: Sequence[dict], fields: Sequence[str]) -> None:
 
 def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> None:
     """Success rate and execution time vs env steps: one line per method, 95 % CI band across seeds."""
-    plt = pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    fig, axes = subplots(1, 2, figsize=(11, 4))
     for method, seeds in runs.items():
         steps = np.asarray([p["env_steps"] for p in seeds[0]], np.float64)
         for ax, key in zip(axes, ("success_rate", "execution_time")):
@@ -68,22 +67,20 @@ def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> Non
     save_figure(fig, path)
 
 
-def pyplot():
-    """matplotlib.pyplot on the file-only Agg backend (runs on headless GPU hosts and CI)."""
-    import matplotlib
+def subplots(rows: int, cols: int, **kwargs):
+    """A figure of its own and its axes, drawn to files only: no pyplot, so matplotlib's global backend (and a
+    notebook's inline plots) stay as they are; headless hosts need nothing more."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    fig = Figure(figsize=kwargs.pop("figsize", None))
+    return fig, fig.subplots(rows, cols, **kwargs)
 
 
 def save_figure(fig, path: str) -> None:
-    """Writes ``fig`` as a PNG atomically (a crash leaves the previous plot) and frees it."""
+    """Writes ``fig`` as a PNG atomically (a crash leaves the previous plot)."""
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=120)
-    pyplot().close(fig)
 
 
 def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:

@@ -3,9 +3,10 @@
 import os
 
 import sajax  # noqa: F401  (the CPU XLA flag, before anything starts JAX)
-from sajax import pipeline
+from sajax import pipeline, platform
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+platform.enable_compilation_cache()  # the tests' many processes share compiled programs (SAJAX_COMPILE_CACHE)
 
 # The files that take longest, longest first (seconds of one worker, fresh clone on the 2-core AMD EPYC: Square
 # 629, pipeline 246, notebook 162, Can 148, Lift 140, backends 134, sharding 123, baselines 120, reliability 115,

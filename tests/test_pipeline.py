@@ -224,3 +224,11 @@ def test_compiling_ahead_changes_no_result(tmp_path, monkeypatch):
     np.testing.assert_equal(runs[True], runs[False])  # NaN as NaN: an evaluation without a success has no mean time
     # the wait for the background compiles after pre-training is reported where they ran, and only there
     assert timings[True]["dppo/compile_wait_s"] >= 0 and "dppo/compile_wait_s" not in timings[False]
+
+
+def test_smoke_size_builds_its_env_from_a_changed_config():
+    """--smoke shortens episodes through the env's config, keeping the physics options, and modifies no env."""
+    task = pipeline.with_physics(experiment_task("square"), timestep=0.005)
+    env = pipeline.smoke_sized(task).make_env()
+    assert env.time_limit == env.cfg.time_limit == 40 and env.cfg.panda.timestep == 0.005
+    assert task.make_env().time_limit == 400

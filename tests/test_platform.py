@@ -48,3 +48,17 @@ def test_late_import_warns():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             env={k: v for k, v in os.environ.items() if k != "XLA_FLAGS"})
     assert result.returncode != 0 and "imported after JAX started" in result.stderr
+
+
+def test_import_changes_no_other_process_wide_setting(tmp_path):
+    """Beyond the CPU flag, importing sajax and drawing its plots leave JAX's compilation cache and matplotlib's
+    backend as they were (the command-line tools turn the cache on)."""
+    code = ("import json, matplotlib; backend = matplotlib.get_backend(); import sajax, jax; "
+            "from sajax import report; "
+            f"report.plot_curves({str(tmp_path / 'c.png')!r}, {{'m': [[{{'env_steps': 0, 'success_rate': 1.0, "
+            "'execution_time': 2.0}]]}, 't'); "
+            "print(json.dumps([jax.config.jax_compilation_cache_dir, backend == matplotlib.get_backend()]))")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
+                         env={k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}).stdout
+    assert json.loads(out.strip().splitlines()[-1]) == [None, True]
+    assert (tmp_path / "c.png").stat().st_size > 0
