@@ -33,8 +33,8 @@ class CanConfig:
     # horizontal radius (0.0354, its horizontal_radius_site) more
     can_x: tuple[float, float] = (-0.0104, 0.2104)
     can_y: tuple[float, float] = (-0.4104, -0.0896)
-    # robosuite's can.xml: a 16 g can; its solref time constant 0.001 is below two physics steps, where MuJoCo
-    # (and MJX) raise it to two steps, as in robosuite
+    # robosuite's can.xml: density 100 (15 g for this 12-sided prism, about 16 g for robosuite's mesh); its solref
+    # time constant 0.001 is below two physics steps, where MuJoCo (and MJX) raise it to two steps, as in robosuite
     can_material: tuple[tuple[str, str], ...] = (("density", "100"), ("friction", "0.95 0.3 0.1"), ("condim", "4"),
                                                  ("solref", "0.001 1"), ("solimp", "0.998 0.998 0.001"))
     goal_low: tuple[float, float, float] = (0.1, 0.28, 0.80)
