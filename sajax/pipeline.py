@@ -132,6 +132,11 @@ class Args:
                 raise InputError(message)
 
 
+def has_robot(env: Env) -> bool:
+    """Whether ``env`` is a robot task, whose physics options (timestep, contact cap, impl) can change."""
+    return hasattr(env, "with_panda")
+
+
 def with_physics(task: Task, timestep: float | None = None, max_contact_points: int | None = None,
                  impl: str = "jax", worlds: int | None = None, warp_graph_mode: str | None = None) -> Task:
     """``task`` with its robot's physics changed (``--timestep``, ``--max-contact-points``, ``--impl``, the last
@@ -143,7 +148,7 @@ def with_physics(task: Task, timestep: float | None = None, max_contact_points: 
 
     def make_env() -> Env:
         env = task.make_env()
-        if not hasattr(env, "with_panda"):
+        if not has_robot(env):
             raise InputError(f"--timestep, --max-contact-points and --impl change a robot's physics; {task.name} "
                              "has none")
         robot = env.cfg.panda if timestep is None else env.cfg.panda.at_timestep(timestep)
@@ -185,7 +190,7 @@ CPU_SIZED_ENV_STEPS = 1_000_000  # robot env steps a CPU run may take before the
 def gpu_sized_notice(env: Env, args: Args, ft_cfg: dppo.DPPOConfig, policy: PolicySpec, lanes: int) -> str | None:
     """What a robot run sized for a GPU says at once when it starts on a CPU (None where it fits a CPU): on two
     CPU cores the robot scenes step a few hundred control steps per second, on a GPU hundreds of thousands."""
-    if jax.default_backend() != "cpu" or args.smoke or not hasattr(env, "with_panda"):
+    if jax.default_backend() != "cpu" or args.smoke or not has_robot(env):
         return None
     env_steps = lanes * args.iterations * ft_cfg.num_envs * ft_cfg.steps_per_iter * policy.exec_horizon
     if env_steps < CPU_SIZED_ENV_STEPS:
@@ -203,7 +208,7 @@ def resolved_impl(task: Task, args: Args) -> str:
 
     if not on_nvidia_gpu() or args.max_contact_points is not None or importlib.util.find_spec("warp") is None:
         return "jax"
-    return "warp" if hasattr(task.make_env(), "with_panda") else "jax"
+    return "warp" if has_robot(task.make_env()) else "jax"
 
 
 def on_nvidia_gpu() -> bool:
@@ -254,9 +259,10 @@ def demo_file(task: Task, args: Args, env: Env) -> str:
     return args.demo_file or default_demo_file(task, args, env)
 
 
-def load_or_make_demos(task: Task, args: Args) -> list:
-    """``task`` must have ``args``' physics already (``with_physics``): missing demos are made in its env."""
-    env = task.make_env()
+def load_or_make_demos(task: Task, args: Args, env: Env | None = None) -> list:
+    """``task`` must have ``args``' physics already (``with_physics``): missing demos are made in its env
+    (``env``, where the caller has built it already)."""
+    env = env or task.make_env()
     path = demo_file(task, args, env)
     if not os.path.exists(path) and args.demo_file is None:
         demos = task.make_demos(env, args.demos or task.num_demos, 0)
@@ -273,7 +279,8 @@ def load_or_make_demos(task: Task, args: Args) -> list:
 def make_demo_file(task: Task, args: Args) -> dict:
     """``--demos-only``: the demo file ``args``' run would read, made if missing; its path and number of demos."""
     task, args = sized(task, args)
-    return {"demo_file": demo_file(task, args, task.make_env()), "demos": len(load_or_make_demos(task, args))}
+    env = task.make_env()
+    return {"demo_file": demo_file(task, args, env), "demos": len(load_or_make_demos(task, args, env))}
 
 
 LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",
@@ -314,7 +321,7 @@ def run(task: Task, args: Args, resume: bool = False) -> dict:
                                                        "speedtuning_horizon": task.speedtuning_horizon,
                                                        "device": str(jax.devices()[0])})
     demos_started = time.perf_counter()
-    demos = load_or_make_demos(task, args)
+    demos = load_or_make_demos(task, args, env)
     timings = {"demos_s": time.perf_counter() - demos_started}
     dataset = data.ChunkDataset.from_demos(demos)
     norms = dataset.normalisers
@@ -628,7 +635,6 @@ def resumed_args(args: Args) -> Args:
 def load_script(path: str):
     """A script of the repository (experiments/, benchmarks/: not an installed package) as a module."""
     import importlib.util
-    import sys
 
     spec = importlib.util.spec_from_file_location(os.path.splitext(os.path.basename(path))[0], path)
     module = importlib.util.module_from_spec(spec)

@@ -67,12 +67,12 @@ def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> Non
     save_figure(fig, path)
 
 
-def subplots(rows: int, cols: int, **kwargs):
+def subplots(rows: int, cols: int, figsize: tuple[float, float] | None = None, **kwargs):
     """A figure of its own and its axes, drawn to files only: no pyplot, so matplotlib's global backend (and a
     notebook's inline plots) stay as they are; headless hosts need nothing more."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=kwargs.pop("figsize", None))
+    fig = Figure(figsize=figsize)
     return fig, fig.subplots(rows, cols, **kwargs)
 
 
