@@ -36,13 +36,11 @@ import numpy as np
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import rotations
-from sajax import data, dppo, pipeline, platform, pretrain, report
+from sajax import data, dppo, experiment, platform, pretrain, report
 from sajax.checkpoint import Checkpointer
 from sajax.io import write_json
 from sajax.policy import PolicySpec
 from sajax.rollout import collect
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def maze_action(env, state, key):
@@ -130,7 +128,7 @@ def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int
     return row
 
 
-def dppo_loop(task: pipeline.Task, spec, env, norms, num_envs: int, repeats: int = 2) -> dict:
+def dppo_loop(task: experiment.Experiment, spec, env, norms, num_envs: int, repeats: int = 2) -> dict:
     cfg = dataclasses.replace(task.dppo, num_envs=num_envs)
     pairs = num_envs * cfg.steps_per_iter * spec.finetuned_steps
     # at most 100 updates per iteration at any size, and no minibatch larger than an iteration (CPU sizes)
@@ -180,12 +178,12 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
             "save_s": save_s, "state_mb": state_mb}
 
 
-def parts(name: str, task: pipeline.Task, skip, denoisers, envs, max_contact_points: int | None = None,
+def parts(name: str, task: experiment.Experiment, skip, denoisers, envs, max_contact_points: int | None = None,
           timestep: float | None = None, impl: str = "jax",
           warp_graph_mode: str | None = None) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
     """(row key, measure(size) -> row, sizes) for every part of one task's benchmark, in the order they run."""
     if BENCH[name]["action"] is robot_action:  # the physics options change robot scenes (the maze has none)
-        task = pipeline.with_physics(task, timestep, max_contact_points, impl, max(envs), warp_graph_mode)
+        task = experiment.with_physics(task, timestep, max_contact_points, impl, max(envs), warp_graph_mode)
     env = task.make_env()
     dataset = synthetic_dataset(env)
     norms = dataset.normalisers
@@ -258,7 +256,7 @@ def main(argv: list[str] | None = None) -> dict:
                "impl": args.impl, "warp_graph_mode": args.warp_graph_mode, "tasks": {}}
     print(f"device: {results['device']} ({results['platform']}), jax {results['jax']}", flush=True)
     for name in args.tasks:
-        task = pipeline.load_task(os.path.join(ROOT, "experiments", f"{name}_dppo.py"))
+        task = experiment.load(name)
         row = results["tasks"][name] = {}
         for key, measure, sizes in parts(name, task, args.skip, args.denoisers, args.envs, args.max_contact_points,
                                             args.timestep, args.impl, args.warp_graph_mode):

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
 from envs import can, panda
-from sajax import dppo, pipeline, pretrain
+from sajax import cli, dppo, pretrain
+from sajax.experiment import Experiment
 from sajax.policy import PolicySpec
 
-TASK = pipeline.Task(
+EXPERIMENT = Experiment(
     name="can",
     make_env=can.Can,
     make_demos=lambda env, num, seed: can.make_demos(num, seed, cfg=env.cfg)[0],
@@ -32,4 +33,4 @@ TASK = pipeline.Task(
 )
 
 if __name__ == "__main__":
-    pipeline.main(TASK)
+    cli.main(EXPERIMENT)

@@ -12,15 +12,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import time
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
-from sajax import pipeline, platform
+from sajax import experiment, platform
 from sajax.errors import InputError
 from sajax.io import write_json
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def main() -> None:
@@ -38,9 +35,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|")
     for task in args.task:
         module = importlib.import_module(f"envs.{task}")
-        experiment = pipeline.load_task(os.path.join(ROOT, "experiments", f"{task}_dppo.py"))
         try:  # the experiments' own --timestep / --max-contact-points
-            cfg = pipeline.with_physics(experiment, args.timestep, args.max_contact_points).make_env().cfg
+            cfg = experiment.with_physics(experiment.load(task), args.timestep, args.max_contact_points).make_env().cfg
         except InputError as err:
             raise SystemExit(f"error: {err}") from None
         for speed in args.speeds:

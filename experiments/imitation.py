@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import time
 from typing import Literal
 
@@ -27,7 +26,7 @@ import numpy as np
 
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
 from envs import can, core, rotations, square
-from sajax import data, pipeline, platform, pretrain, report
+from sajax import data, experiment, pipeline, platform, pretrain, report
 from sajax.errors import InputError
 from sajax.io import write_json
 from sajax.rollout import act_and_step
@@ -76,8 +75,8 @@ class Args:
 LEGACY_NUT = dict(nut_material=(("density", "1000"),), drop_height=0.02)
 
 
-def experiment(args: Args) -> pipeline.Task:
-    task = pipeline.load_task(os.path.join(os.path.dirname(os.path.abspath(__file__)), f"{args.task}_dppo.py"))
+def chosen_experiment(args: Args) -> experiment.Experiment:
+    task = experiment.load(args.task)
     if args.legacy_nut:
         if args.task != "square":
             raise InputError("--legacy-nut is for --task square")
@@ -127,10 +126,11 @@ def summarise(success, length, yaw, reached, phase_names) -> dict:
 
 def main(args: Args) -> dict:
     platform.enable_compilation_cache()
-    task = experiment(args)
+    task = chosen_experiment(args)
     lanes = [(m, s) for m in args.method for s in range(args.seeds)]
-    env = core.with_frames(task.make_env(), args.obs_history)
-    demos = pipeline.load_or_make_demos(task, pipeline.Args(demo_file=args.demo_file, demos=args.demos))
+    single_frame_env = task.make_env()
+    env = core.with_frames(single_frame_env, args.obs_history)
+    demos = experiment.load_or_make_demos(task, single_frame_env, args.demo_file, args.demos)
     dataset = data.ChunkDataset.from_demos(data.stack_frames(demos, args.obs_history), args.obs_normaliser)
     norms = dataset.normalisers
     policy = dataclasses.replace(task.policy, obs_dim=env.observation_size,

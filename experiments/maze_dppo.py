@@ -14,12 +14,13 @@ import numpy as np
 
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
 from envs import maze
-from sajax import dppo, pipeline, pretrain
+from sajax import cli, dppo, pretrain
 from sajax.baselines.demospeedup import DemoSpeedupConfig
 from sajax.baselines.speedtuning import SpeedTuningConfig
+from sajax.experiment import Experiment
 from sajax.policy import PolicySpec
 
-TASK = pipeline.Task(
+EXPERIMENT = Experiment(
     name="maze",
     make_env=maze.Maze,
     make_demos=lambda env, num, seed: maze.make_demos(num, seed, env.cfg),
@@ -41,4 +42,4 @@ TASK = pipeline.Task(
 )
 
 if __name__ == "__main__":
-    pipeline.main(TASK)
+    cli.main(EXPERIMENT)

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
 from envs import panda, square
-from sajax import dppo, pipeline, pretrain
+from sajax import cli, dppo, pretrain
+from sajax.experiment import Experiment
 from sajax.policy import PolicySpec
 
-TASK = pipeline.Task(
+EXPERIMENT = Experiment(
     name="square",
     make_env=square.Square,
     make_demos=lambda env, num, seed: square.make_demos(num, seed, cfg=env.cfg)[0],
@@ -33,4 +34,4 @@ TASK = pipeline.Task(
 )
 
 if __name__ == "__main__":
-    pipeline.main(TASK)
+    cli.main(EXPERIMENT)

@@ -24,22 +24,21 @@ import numpy as np
 
 import sajax  # noqa: F401  (the CPU XLA flag, before JAX initialises)
 from envs import scripted, square
-from sajax import data, pipeline, platform, pretrain
+from sajax import data, experiment, pipeline, platform, pretrain, runconfig
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
 from sajax.rollout import act_and_step
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STAGES = square.PHASES + ("success",)
 
 
-def pretrained_lanes(run_dir: str, task: pipeline.Task, steps: int | None):
+def pretrained_lanes(run_dir: str, task: experiment.Experiment, env: square.Square, steps: int | None):
     """The run's (method, seed) lanes, their EMA params (stacked over lanes), the normalisers, the steps done."""
-    config, args = pipeline.saved_run(run_dir)
-    lanes = pipeline.dppo_lanes(args)
+    config, args = runconfig.saved_run(run_dir)
+    lanes = runconfig.dppo_lanes(args)
     if any(m == "demospeedup" for m, _ in lanes):
         raise SystemExit("error: DemoSpeedup lanes are pre-trained on per-frame tempos; leave them out of this tool")
-    demos = pipeline.load_or_make_demos(task, args)
+    demos = runconfig.demos(task, args, env)
     dataset = data.ChunkDataset.from_demos(demos)
     cfg = pretrain.PretrainConfig(**config["pretrain"])
     cfg = dataclasses.replace(cfg, steps=max(steps or cfg.steps, cfg.steps))
@@ -108,14 +107,14 @@ def main(argv: list[str] | None = None) -> None:
             # one key for every speed: the same resets, so the speeds are compared on the same episodes
             print_row(f"x{speed:g}", demonstrator_stages(env, speed, args.episodes, jax.random.key(0)))
         return
-    task = pipeline.load_task(os.path.join(ROOT, "experiments", "square_dppo.py"))
     try:
-        saved = pipeline.saved_run(args.run)[1]
-        task = pipeline.with_physics(task, saved.timestep, saved.max_contact_points)  # the run's own physics
-        lanes, policy, params, norms, steps = pretrained_lanes(args.run, task, args.pretrain_steps)
+        saved = runconfig.saved_run(args.run)[1]
+        # the run's own physics
+        task = experiment.with_physics(experiment.load("square"), saved.timestep, saved.max_contact_points)
+        env = task.make_env()
+        lanes, policy, params, norms, steps = pretrained_lanes(args.run, task, env, args.pretrain_steps)
     except InputError as err:  # not a run directory: one line, no traceback
         raise SystemExit(f"error: {err}") from None
-    env = task.make_env()
     print(f"{args.run}: {steps} pre-training steps, {args.episodes} rollouts per lane\n" + table.format("lane"))
     for i, (method, seed) in enumerate(lanes):
         lane_params = jax.tree.map(operator.itemgetter(i), params)

@@ -3,7 +3,7 @@
 import os
 
 import sajax  # noqa: F401  (the CPU XLA flag, before anything starts JAX)
-from sajax import pipeline, platform
+from sajax import platform
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 platform.enable_compilation_cache()  # the tests' many processes share compiled programs (SAJAX_COMPILE_CACHE)
@@ -24,17 +24,16 @@ def pytest_collection_modifyitems(items):
 
 
 def script(relative_path: str):
-    """A script of the repository as a module, e.g. script("experiments/report.py")."""
-    return pipeline.load_script(os.path.join(ROOT, relative_path))
+    """A script of the repository as a module, e.g. script("benchmarks/run.py")."""
+    import importlib.util
+    import sys
 
-
-def experiment_task(name: str) -> pipeline.Task:
-    """An experiment's Task, loaded from experiments/<name>_dppo.py (not an installed module)."""
-    return pipeline.load_task(os.path.join(ROOT, "experiments", f"{name}_dppo.py"))
-
-
-def maze_task() -> pipeline.Task:
-    return experiment_task("maze")
+    path = os.path.join(ROOT, relative_path)
+    spec = importlib.util.spec_from_file_location(os.path.splitext(os.path.basename(path))[0], path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
 
 
 def success_with_object_at(env, states):

@@ -84,19 +84,17 @@ def test_all_baselines_run_through_the_pipeline(tmp_path, monkeypatch):
     import dataclasses
     import json
 
-    from conftest import maze_task
-
-    from sajax import dppo, pipeline, pretrain
+    from sajax import dppo, experiment, pipeline, pretrain, runconfig
 
     monkeypatch.chdir(tmp_path)
     small = PolicySpec(obs_dim=2, action_dim=2, horizon=4, exec_horizon=2, denoiser="mlp", mlp_hidden=(32, 32))
     task = dataclasses.replace(
-        maze_task(), policy=small, pretrain=pretrain.PretrainConfig(steps=100, steps_per_call=50, batch_size=32),
+        experiment.load("maze"), policy=small, pretrain=pretrain.PretrainConfig(steps=100, steps_per_call=50, batch_size=32),
         dppo=dppo.DPPOConfig(num_envs=8, steps_per_iter=4, minibatch_size=64, epochs=1),
         demospeedup=demospeedup.DemoSpeedupConfig(samples=8),
         speedtuning=speedtuning.SpeedTuningConfig(num_envs=8, steps_per_iter=4, updates_per_iter=4, batch_size=32,
                                                   capacity=512, hidden=(32,), bins=11))
-    args = pipeline.Args(method=("noaccel", "demospeedup", "speedtuning"), seeds=1, iterations=2, eval_every=1,
+    args = runconfig.Args(method=("noaccel", "demospeedup", "speedtuning"), seeds=1, iterations=2, eval_every=1,
                          eval_episodes=8, demos=4, out=str(tmp_path / "out"), progress=False)
     results = pipeline.run(task, args)
     assert set(results["runs"]) == {"noaccel", "demospeedup", "speedtuning"}

@@ -32,26 +32,27 @@ def test_maze_benchmark_writes_json_and_plot(tmp_path, capsys):
 def test_physics_options_reach_the_benchmarked_scene():
     """--max-contact-points and --timestep rebuild a robot task's env with them (and leave the maze, which has
     neither); --skip raw leaves out the raw physics beside the env step."""
-    from conftest import experiment_task
     from mujoco.mjx._src.collision_driver import make_condim
 
+    from sajax import experiment
+
     bench = script("benchmarks/run.py")
-    (key, measure, _), = bench.parts("square", experiment_task("square"), ["raw", "dppo", "pretrain"], ["mlp"], [16],
+    (key, measure, _), = bench.parts("square", experiment.load("square"), ["raw", "dppo", "pretrain"], ["mlp"], [16],
                                      max_contact_points=32, timestep=0.005)
     env = measure.args[0]
     assert key == "env" and len(make_condim(env.robot.mj_model)) == 8 + 32 and not measure.keywords["raw"]  # condim 3, 4
     assert env.robot.mj_model.opt.timestep == 0.005 and env.cfg.panda.substeps == 10
-    (_, measure, _), = bench.parts("maze", experiment_task("maze"), ["dppo", "pretrain"], ["mlp"], [16],
+    (_, measure, _), = bench.parts("maze", experiment.load("maze"), ["dppo", "pretrain"], ["mlp"], [16],
                                    max_contact_points=32, timestep=0.005)
     assert not hasattr(measure.args[0], "robot") and measure.keywords["raw"]
 
 
 def test_impl_option_reaches_the_benchmarked_scene():
     """--impl warp builds each robot task's env on MuJoCo Warp, with contact slots for the largest env count."""
-    from conftest import experiment_task
+    from sajax import experiment
 
     bench = script("benchmarks/run.py")
-    (_, measure, _), = bench.parts("square", experiment_task("square"), ["dppo", "pretrain"], ["mlp"], [2, 4],
+    (_, measure, _), = bench.parts("square", experiment.load("square"), ["dppo", "pretrain"], ["mlp"], [2, 4],
                                    impl="warp")
     backend = measure.args[0].robot.backend
     assert backend.impl == "warp" and backend.worlds == 4

@@ -141,13 +141,11 @@ def test_lift_experiment_runs_end_to_end(tmp_path, monkeypatch):
     """experiments/lift_dppo.py's task with --smoke: demos -> pre-training -> DPPO -> evaluation -> files."""
     import json
 
-    from conftest import experiment_task
-
-    from sajax import pipeline
+    from sajax import experiment, pipeline, runconfig
 
     monkeypatch.chdir(tmp_path)
-    args = pipeline.Args(method=("speedaug", "noaccel"), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
-    results = pipeline.run(experiment_task("lift"), args)
+    args = runconfig.Args(method=("speedaug", "noaccel"), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
+    results = pipeline.run(experiment.load("lift"), args)
     assert [p.name for p in (tmp_path / "runs" / "demos").iterdir()][0].endswith("_smoke.hdf5")  # never the full run's file
     saved = json.load(open(tmp_path / "out" / "results.json"))
     for method in ("speedaug", "noaccel"):

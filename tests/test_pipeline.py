@@ -7,11 +7,10 @@ import os
 import h5py
 import numpy as np
 import pytest
-from conftest import experiment_task, maze_task
 
 import sajax  # noqa: F401
 from envs import maze
-from sajax import data, pipeline
+from sajax import cli, data, experiment, pipeline, runconfig
 from sajax.errors import InputError
 
 
@@ -24,11 +23,11 @@ def tiny_run(tmp_path_factory):
         # Wide demo clearance: the pre-trained policy already succeeds, so the iterations show the speed-up alone
         # (at the default 0.08 the first iterations go to fixing clipped corners).
         wide = dataclasses.replace(maze.default_config(), demo_clearance=0.25)
-        task = dataclasses.replace(maze_task(), make_env=lambda: maze.Maze(wide),
+        task = dataclasses.replace(experiment.load("maze"), make_env=lambda: maze.Maze(wide),
                                    make_demos=lambda env, num, seed: maze.make_demos(num, seed, env.cfg))
         # no --iterations: the task's default number runs (and config.json saves it)
         task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=1500), iterations=24)
-        args = pipeline.Args(method=("noaccel",), seeds=1, eval_every=12, eval_episodes=100, demos=40,
+        args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=12, eval_episodes=100, demos=40,
                              out=str(root / "out"), progress=False)
         results = pipeline.run(task, args)
     finally:
@@ -69,19 +68,19 @@ def test_fine_tuning_makes_the_policy_faster(tiny_run):
 
 def test_bad_arguments_fail_early():
     with pytest.raises(ValueError, match="--vmax must be >= 1"):
-        pipeline.Args(vmax=0.5).validate()
+        runconfig.Args(vmax=0.5).validate()
     with pytest.raises(ValueError, match="--iterations and --eval-every must be >= 1"):
-        pipeline.Args(iterations=0).validate()
+        runconfig.Args(iterations=0).validate()
     with pytest.raises(ValueError, match="give each method once"):
-        pipeline.Args(method=("speedaug", "speedaug")).validate()
+        runconfig.Args(method=("speedaug", "speedaug")).validate()
 
 
 def test_demos_only_makes_the_demo_file_and_stops(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    made = pipeline.main(maze_task(), ["--demos-only", "--demos", "6", "--out", "out", "--no-progress"])
-    fingerprint = pipeline.demo_fingerprint(maze_task().make_env())
+    made = cli.main(experiment.load("maze"), ["--demos-only", "--demos", "6", "--out", "out", "--no-progress"])
+    fingerprint = experiment.demo_fingerprint(experiment.load("maze").make_env())
     assert made == {"demo_file": os.path.join("runs", "demos", f"maze_{fingerprint}.hdf5"), "demos": 6}
-    assert len(data.load_demos(made["demo_file"], maze_task().obs_keys)) == 6
+    assert len(data.load_demos(made["demo_file"], experiment.load("maze").obs_keys)) == 6
     assert not os.path.exists("out")  # no run started
 
 
@@ -90,7 +89,7 @@ def test_every_experiment_task_fits_its_env(name):
     """Each experiments/<task>_dppo.py's Task agrees with its env: the policy's and the demo file's sizes, and an
     iteration holds a minibatch. What the Lift and Can runs share with Square's end-to-end smoke test is the
     pipeline; this is the part of them that is their own (Lift's end-to-end run: make smoke)."""
-    task = experiment_task(name)
+    task = experiment.load(name)
     env = task.make_env()
     assert (task.policy.obs_dim, task.policy.action_dim) == (env.observation_size, env.action_size)
     assert sum(task.obs_splits) == env.observation_size and len(task.obs_splits) == len(task.obs_keys)
@@ -99,7 +98,7 @@ def test_every_experiment_task_fits_its_env(name):
 
 
 def test_minibatch_larger_than_an_iteration_is_rejected():
-    task = maze_task()
+    task = experiment.load("maze")
     cfg = dataclasses.replace(task.dppo, num_envs=2, steps_per_iter=2)
     with pytest.raises(ValueError, match="minibatch_size"):
         cfg.minibatches(task.policy.finetuned_steps)
@@ -109,8 +108,8 @@ def test_physics_options_change_the_env_and_its_demos(tmp_path, monkeypatch):
     """--timestep / --max-contact-points rebuild a robot task's env; missing demos are made in that env and go
     to their own file: the file name carries a fingerprint of the env's config, so demos of another timestep
     (another physics' motions) or scene are never picked up, while the contact cap (exact) shares them."""
-    lift_task = experiment_task("lift")
-    assert pipeline.with_physics(lift_task) is lift_task
+    lift_task = experiment.load("lift")
+    assert experiment.with_physics(lift_task) is lift_task
     seen = []
 
     def fake_demos(env, num, seed):  # records the env it is given; demos of the env's sizes
@@ -118,68 +117,68 @@ def test_physics_options_change_the_env_and_its_demos(tmp_path, monkeypatch):
         return [{"obs": np.zeros((5, env.observation_size), np.float32),
                  "actions": np.zeros((5, env.action_size), np.float32)} for _ in range(num)]
 
-    args = pipeline.Args(timestep=0.005, max_contact_points=16, demos=2)
-    task = dataclasses.replace(pipeline.with_physics(lift_task, args.timestep, args.max_contact_points),
+    args = runconfig.Args(timestep=0.005, max_contact_points=16, demos=2)
+    task = dataclasses.replace(experiment.with_physics(lift_task, args.timestep, args.max_contact_points),
                                make_demos=fake_demos)
     monkeypatch.chdir(tmp_path)
-    assert len(pipeline.load_or_make_demos(task, args)) == 2
-    (env,) = seen
-    made = pipeline.default_demo_file(task, args, env)
+    env = task.make_env()
+    assert len(runconfig.demos(task, args, env)) == 2 and seen == [env]  # made in the run's env
+    made = experiment.default_demo_file(task, env)
     assert os.path.exists(made) and made.startswith(os.path.join("runs", "demos", "lift_"))
     assert data.load_demos(made) and json.loads(h5py.File(made)["data"].attrs["env_args"])["fingerprint"] in made
     default_env = lift_task.make_env()
-    assert pipeline.default_demo_file(lift_task, pipeline.Args(), default_env) != made  # another timestep
-    capped = pipeline.with_physics(lift_task, max_contact_points=16).make_env()
-    assert pipeline.demo_fingerprint(capped) == pipeline.demo_fingerprint(default_env)  # an exact cap shares them
-    assert pipeline.default_demo_file(task, pipeline.Args(smoke=True), env).endswith("_smoke.hdf5")  # 4 demos
+    assert experiment.default_demo_file(lift_task, default_env) != made  # another timestep
+    capped = experiment.with_physics(lift_task, max_contact_points=16).make_env()
+    assert experiment.demo_fingerprint(capped) == experiment.demo_fingerprint(default_env)  # an exact cap shares them
+    assert experiment.default_demo_file(task, env, smoke=True).endswith("_smoke.hdf5")  # 4 demos
     assert env.robot.mj_model.opt.timestep == 0.005 and env.cfg.panda.substeps == 10
     assert env.cfg.panda.max_contact_points == 16
     with pytest.raises(InputError, match="timestep must divide"):
-        pipeline.with_physics(lift_task, timestep=0.003)
+        experiment.with_physics(lift_task, timestep=0.003)
     with pytest.raises(InputError, match="maze has none"):
-        pipeline.with_physics(maze_task(), timestep=0.005)
+        experiment.with_physics(experiment.load("maze"), timestep=0.005)
 
 
 def test_a_gpu_sized_robot_run_says_so_at_once_on_a_cpu():
     """The user's `python experiments/lift_dppo.py` on a CPU: the run says it is sized for a GPU and points to
     --smoke; a --smoke run and the maze, CPU-sized, say nothing."""
-    lift, maze = experiment_task("lift"), maze_task()
-    args = pipeline.Args(iterations=lift.iterations)
-    notice = pipeline.gpu_sized_notice(lift.make_env(), args, lift.dppo, lift.policy, pipeline.lane_count(args))
+    lift, maze = experiment.load("lift"), experiment.load("maze")
+    args = runconfig.Args(iterations=lift.iterations)
+    notice = runconfig.gpu_sized_notice(lift.make_env(), args, lift.dppo, lift.policy, runconfig.lane_count(args))
     assert "sized for a GPU (6 lanes x 1024 envs x 120 iterations" in notice and "--smoke" in notice
     smoke = dataclasses.replace(args, smoke=True)
-    assert pipeline.gpu_sized_notice(lift.make_env(), smoke, lift.dppo, lift.policy, 6) is None
-    assert pipeline.gpu_sized_notice(maze.make_env(), dataclasses.replace(args, iterations=maze.iterations), maze.dppo,
+    assert runconfig.gpu_sized_notice(lift.make_env(), smoke, lift.dppo, lift.policy, 6) is None
+    assert runconfig.gpu_sized_notice(maze.make_env(), dataclasses.replace(args, iterations=maze.iterations), maze.dppo,
                                      maze.policy, 6) is None
 
 
 def test_auto_impl_is_warp_on_an_nvidia_gpu_for_robots_only(monkeypatch):
     """--impl auto (the default) resolves to MJX-JAX on this CPU; on an NVIDIA GPU with warp-lang, to MuJoCo Warp
     for a robot task unless --max-contact-points asks for MJX-JAX's cap, and to MJX-JAX for the maze."""
-    lift, maze = experiment_task("lift"), maze_task()
-    assert not pipeline.on_nvidia_gpu() and pipeline.resolved_impl(lift, pipeline.Args()) == "jax"
-    monkeypatch.setattr(pipeline, "on_nvidia_gpu", lambda: True)
-    assert pipeline.resolved_impl(lift, pipeline.Args()) == "warp"
-    assert pipeline.resolved_impl(lift, pipeline.Args(max_contact_points=32)) == "jax"
-    assert pipeline.resolved_impl(maze, pipeline.Args()) == "jax"
+    lift, maze = experiment.load("lift"), experiment.load("maze")
+    assert not runconfig.on_nvidia_gpu() and runconfig.resolved_impl(lift, runconfig.Args()) == "jax"
+    monkeypatch.setattr(runconfig, "on_nvidia_gpu", lambda: True)
+    assert runconfig.resolved_impl(lift, runconfig.Args()) == "warp"
+    assert runconfig.resolved_impl(lift, runconfig.Args(max_contact_points=32)) == "jax"
+    assert runconfig.resolved_impl(maze, runconfig.Args()) == "jax"
 
 
 def test_impl_option_sizes_warp_for_the_largest_call():
     """--impl warp steps a robot task on MuJoCo Warp, with contact slots for the most envs a call steps: every
     lane's training envs or evaluation rollouts (here 2 methods x 3 seeds x 400 rollouts), or the demo batch."""
-    lift_task = experiment_task("lift")
-    args = pipeline.Args(impl="warp", num_envs=64)
-    worlds = pipeline.most_envs_per_call(lift_task, args)
+    lift_task = experiment.load("lift")
+    args = runconfig.Args(impl="warp", num_envs=64)
+    worlds = runconfig.most_envs_per_call(lift_task, args)
     assert worlds == 2 * 3 * 400
-    assert pipeline.most_envs_per_call(lift_task, pipeline.Args(num_envs=64, eval_episodes=4, seeds=1)) == 2 * 200
-    backend = pipeline.with_physics(lift_task, impl="warp", worlds=worlds).make_env().robot.backend
+    assert runconfig.most_envs_per_call(lift_task, runconfig.Args(num_envs=64, eval_episodes=4, seeds=1)) == 2 * 200
+    backend = experiment.with_physics(lift_task, impl="warp", worlds=worlds).make_env().robot.backend
     assert backend.impl == "warp" and backend.worlds == worlds
     with pytest.raises(InputError, match="worlds >= 1"):
-        pipeline.with_physics(lift_task, impl="warp")
+        experiment.with_physics(lift_task, impl="warp")
     with pytest.raises(InputError, match="MuJoCo Warp keeps every contact"):  # Warp reads no contact cap
-        pipeline.with_physics(lift_task, max_contact_points=32, impl="warp", worlds=worlds)
+        experiment.with_physics(lift_task, max_contact_points=32, impl="warp", worlds=worlds)
     with pytest.raises(InputError, match="unknown Warp graph mode"):  # benchmarks/run.py --warp-graph-mode
-        pipeline.with_physics(lift_task, impl="warp", worlds=worlds, warp_graph_mode="staged")
+        experiment.with_physics(lift_task, impl="warp", worlds=worlds, warp_graph_mode="staged")
 
 
 def test_compile_ahead_is_what_the_first_call_runs():
@@ -212,12 +211,12 @@ def test_compile_ahead_is_what_the_first_call_runs():
 def test_compiling_ahead_changes_no_result(tmp_path, monkeypatch):
     """The GPU path (fine-tuning's programs compiled while pre-training runs) gives the CPU path's results."""
     monkeypatch.chdir(tmp_path)
-    task = maze_task()
+    task = experiment.load("maze")
     task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=200), iterations=2)
     runs, timings = {}, {}
     for ahead in (False, True):
         monkeypatch.setattr(pipeline, "compiles_ahead", lambda ahead=ahead: ahead)
-        args = pipeline.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=20, demos=10,
+        args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=20, demos=10,
                              out=str(tmp_path / f"ahead_{ahead}"), progress=False)
         results = pipeline.run(task, args)
         runs[ahead], timings[ahead] = results["runs"], results["timings"]
@@ -228,7 +227,7 @@ def test_compiling_ahead_changes_no_result(tmp_path, monkeypatch):
 
 def test_smoke_size_builds_its_env_from_a_changed_config():
     """--smoke shortens episodes through the env's config, keeping the physics options, and modifies no env."""
-    task = pipeline.with_physics(experiment_task("square"), timestep=0.005)
-    env = pipeline.smoke_sized(task).make_env()
+    task = experiment.with_physics(experiment.load("square"), timestep=0.005)
+    env = experiment.smoke_sized(task).make_env()
     assert env.time_limit == env.cfg.time_limit == 40 and env.cfg.panda.timestep == 0.005
     assert task.make_env().time_limit == 400

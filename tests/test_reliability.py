@@ -20,7 +20,7 @@ from tiny_maze import SPEC, tiny_task
 
 import sajax  # noqa: F401
 from envs import core, maze
-from sajax import data, dppo, pipeline, pretrain
+from sajax import cli, data, dppo, experiment, pipeline, pretrain, runconfig
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
 from sajax.io import write_json
@@ -97,7 +97,6 @@ def test_pretraining_saves_on_its_interval_and_after_the_last_call(tmp_path):
         assert sorted(os.listdir(out)) == saved
 
 
-load_task = tiny_task
 # every flag a resumed run must keep without being told: the evaluation interval is not the default's
 TINY_ARGV = ["--method", "speedaug", "noaccel", "--seeds", "1", "--iterations", "4", "--eval-every", "2",
              "--eval-episodes", "16", "--demos", "4", "--no-progress"]
@@ -121,9 +120,9 @@ def runs(tmp_path_factory):
     cwd = os.getcwd()
     os.chdir(root)
     try:
-        task = load_task()
-        whole = pipeline.main(task, TINY_ARGV + ["--out", str(root / "whole")])
-        again = pipeline.main(task, TINY_ARGV + ["--out", str(root / "again")])
+        task = tiny_task()
+        whole = cli.main(task, TINY_ARGV + ["--out", str(root / "whole")])
+        again = cli.main(task, TINY_ARGV + ["--out", str(root / "again")])
         delay_s = random.uniform(0.0, 1.0)  # a random point of the last iterations (or after the end)
         status = killed_run(root / "killed", delay_s)
         assert status in (0, -signal.SIGKILL), status
@@ -132,7 +131,7 @@ def runs(tmp_path_factory):
         for step in os.listdir(root / "killed0" / "checkpoints" / "dppo"):
             if step != "0":
                 shutil.rmtree(root / "killed0" / "checkpoints" / "dppo" / step)
-        resume = lambda out: pipeline.main(task, ["--resume", str(root / out)])  # noqa: E731  (no other flag)
+        resume = lambda out: cli.main(task, ["--resume", str(root / out)])  # noqa: E731  (no other flag)
         resumed, resumed_from_0 = resume("killed"), resume("killed0")
     finally:
         os.chdir(cwd)
@@ -173,36 +172,36 @@ def test_interrupted_and_resumed_run_matches_the_uninterrupted_one(runs):
 def test_a_used_output_directory_is_not_overwritten(runs):
     root = runs[0]
     with pytest.raises(InputError, match="--resume"):
-        pipeline.run(load_task(), pipeline.Args(seeds=1, iterations=2, out=str(root / "whole"), progress=False))
+        pipeline.run(tiny_task(), runconfig.Args(seeds=1, iterations=2, out=str(root / "whole"), progress=False))
 
 
 def test_resume_keeps_the_saved_loop_lengths_unless_given(tmp_path):
-    write_json(str(tmp_path / "config.json"), {"args": dataclasses.asdict(pipeline.Args(iterations=7, eval_every=5))})
-    saved = pipeline.resumed_args(pipeline.Args(resume=str(tmp_path)))
+    write_json(str(tmp_path / "config.json"), {"args": dataclasses.asdict(runconfig.Args(iterations=7, eval_every=5))})
+    saved = runconfig.resumed_args(runconfig.Args(resume=str(tmp_path)))
     assert (saved.iterations, saved.eval_every) == (7, 5)
-    given = pipeline.resumed_args(pipeline.Args(resume=str(tmp_path), iterations=9, eval_every=3))
+    given = runconfig.resumed_args(runconfig.Args(resume=str(tmp_path), iterations=9, eval_every=3))
     assert (given.iterations, given.eval_every) == (9, 3)
 
 
 def test_cli_reports_bad_input_in_one_line(tmp_path):
     with pytest.raises(SystemExit) as exit_info:
-        pipeline.main(load_task(), ["--vmax", "0.5", "--out", str(tmp_path / "x")])
+        cli.main(tiny_task(), ["--vmax", "0.5", "--out", str(tmp_path / "x")])
     message = str(exit_info.value.code)
     assert message.startswith("error: --vmax must be >= 1") and "\n" not in message
 
 
 def test_resume_of_a_non_run_directory_is_refused(tmp_path):
     with pytest.raises(SystemExit, match="not a sajax run directory"):
-        pipeline.main(load_task(), ["--resume", str(tmp_path)])
+        cli.main(tiny_task(), ["--resume", str(tmp_path)])
 
 
 def test_demo_dimensions_must_match_the_env(tmp_path):
     path = str(tmp_path / "wrong.hdf5")
     demos = [{"obs": np.zeros((4, 3), np.float32), "actions": np.zeros((4, 2), np.float32)}]
     data.save_demos(path, demos, ("robot_pos",), (3,))
-    args = pipeline.Args(demo_file=path, out=str(tmp_path / "out"), progress=False)
+    task = tiny_task()
     with pytest.raises(data.DemoFileError, match="obs dim 3 .* env has 2"):
-        pipeline.load_or_make_demos(load_task(), args)
+        experiment.load_or_make_demos(task, task.make_env(), demo_file=path)
 
 
 def test_a_crash_while_writing_keeps_the_previous_file(tmp_path):

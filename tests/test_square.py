@@ -49,13 +49,11 @@ def test_success_needs_the_nut_on_the_peg_and_released(env, states):
 @pytest.mark.slow
 def test_square_experiment_smoke(tmp_path, monkeypatch):
     """python experiments/square_dppo.py --smoke, in process: scripted demos, pre-training, DPPO, evaluation."""
-    from conftest import experiment_task
-
-    from sajax import data, pipeline
+    from sajax import data, experiment, pipeline, runconfig
 
     monkeypatch.chdir(tmp_path)
-    args = pipeline.Args(method=("speedaug", "noaccel"), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
-    results = pipeline.run(experiment_task("square"), args)
+    args = runconfig.Args(method=("speedaug", "noaccel"), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
+    results = pipeline.run(experiment.load("square"), args)
     assert os.path.getsize(tmp_path / "out" / "summary.md") > 0
     assert [p["iteration"] for p in results["runs"]["noaccel"][0]["curve"]] == [0, 1, 2]
     (demo_file,) = (tmp_path / "runs" / "demos").glob("square_*_smoke.hdf5")

@@ -1,0 +1,143 @@
+"""What an experiment is: a task's env, its demonstrator and the default sizes of every phase, and the demo file
+its runs read. The experiment files (experiments/<name>_dppo.py) each define one ``EXPERIMENT``; ``load(name)``
+finds it.
+
+    from sajax import experiment
+    square = experiment.load("square")
+    env = square.make_env()
+    demos = experiment.load_or_make_demos(square, env)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import json
+import os
+from typing import Any, Callable
+
+from envs.core import Env
+from sajax import data, dppo, pretrain
+from sajax.baselines.demospeedup import DemoSpeedupConfig
+from sajax.baselines.speedtuning import SpeedTuningConfig
+from sajax.errors import InputError
+from sajax.policy import PolicySpec
+
+NAMES = ("maze", "lift", "can", "square")  # experiments/<name>_dppo.py
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    name: str
+    make_env: Callable[[], Env]
+    make_demos: Callable[[Env, int, int], list]  # (env, num_demos, seed) -> [{"obs": (T, Do), "actions": (T, A)}]
+    obs_keys: tuple[str, ...]
+    obs_splits: tuple[int, ...]
+    policy: PolicySpec
+    pretrain: pretrain.PretrainConfig
+    dppo: dppo.DPPOConfig
+    goals: tuple[tuple[float, float], ...] = ()  # (success, speed-up) goals for the steps-to-goal table
+    demospeedup: DemoSpeedupConfig = DemoSpeedupConfig()
+    speedtuning: SpeedTuningConfig = SpeedTuningConfig()
+    speedtuning_horizon: int = 32  # SpeedTuning's prediction horizon (paper: 6 for the maze, 32 otherwise)
+    demo_path_length: Callable[[dict], float] | None = None  # the reference of path efficiency, per demo
+    num_demos: int = 200  # demos generated when the demo file is missing (robomimic's 200 per task)
+    iterations: int = 60  # DPPO iterations when --iterations is unset
+
+
+def load(name: str) -> Experiment:
+    """The ``EXPERIMENT`` of experiments/<name>_dppo.py (``NAMES``)."""
+    if name not in NAMES:
+        raise InputError(f"no experiment {name!r}: one of {', '.join(NAMES)}")
+    return importlib.import_module(f"experiments.{name}_dppo").EXPERIMENT
+
+
+def has_robot(env: Env) -> bool:
+    """Whether ``env`` is a robot task, whose physics options (timestep, contact cap, impl) can change."""
+    return hasattr(env, "with_panda")
+
+
+def with_physics(experiment: Experiment, timestep: float | None = None, max_contact_points: int | None = None,
+                 impl: str = "jax", worlds: int | None = None, warp_graph_mode: str | None = None) -> Experiment:
+    """``experiment`` with its robot's physics changed (``--timestep``, ``--max-contact-points``, ``--impl``, the
+    last for up to ``worlds`` envs per vmapped call, and on Warp ``warp_graph_mode``: PandaConfig's fields of
+    those names); unchanged if none is given. Its demos are made in the changed env too, so that they are what
+    that physics does."""
+    if timestep is None and max_contact_points is None and impl == "jax" and warp_graph_mode is None:
+        return experiment
+
+    def make_env() -> Env:
+        env = experiment.make_env()
+        if not has_robot(env):
+            raise InputError(f"--timestep, --max-contact-points and --impl change a robot's physics; "
+                             f"{experiment.name} has none")
+        robot = env.cfg.panda if timestep is None else env.cfg.panda.at_timestep(timestep)
+        robot = dataclasses.replace(robot, impl=impl, worlds=worlds, warp_graph_mode=warp_graph_mode)
+        if max_contact_points is not None:
+            robot = dataclasses.replace(robot, max_contact_points=max_contact_points)
+        return env.with_panda(robot)
+
+    try:
+        make_env()  # no robot, a timestep that does not divide the control step, a cap below 1: one line, first
+    except (ValueError, ImportError) as err:
+        raise InputError(str(err)) from None
+    return dataclasses.replace(experiment, make_env=make_env)
+
+
+def smoke_sized(experiment: Experiment) -> Experiment:
+    """A CPU-sized copy of ``experiment`` (``--smoke``): what runs is the same code, only smaller."""
+
+    def make_env() -> Env:  # a new env from a changed config: the experiment's own env is never modified
+        env = experiment.make_env()
+        return type(env)(dataclasses.replace(env.cfg, time_limit=min(env.cfg.time_limit, 40)))
+
+    return dataclasses.replace(
+        experiment, make_env=make_env, num_demos=4,
+        policy=dataclasses.replace(experiment.policy, denoiser="mlp", mlp_hidden=(32, 32)),
+        pretrain=dataclasses.replace(experiment.pretrain, steps=100, steps_per_call=50, batch_size=32),
+        dppo=dataclasses.replace(experiment.dppo, num_envs=4, steps_per_iter=2, minibatch_size=32, epochs=1))
+
+
+# PandaConfig fields that change how the physics is stepped, not what it does (the contact cap: while exact)
+_STEPPING_FIELDS = ("impl", "worlds", "warp_graph_mode", "max_contact_points")
+
+
+def demo_fingerprint(env: Env) -> str:
+    """8 hex digits of what makes an env's demos: its config (scene, physics, object ranges, time limit) less
+    the fields that only change how the physics is stepped."""
+
+    def settings(cfg: Any) -> Any:
+        if not dataclasses.is_dataclass(cfg):
+            return cfg
+        return {f.name: settings(getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in _STEPPING_FIELDS}
+
+    text = json.dumps({"env": type(env).__name__, "config": settings(getattr(env, "cfg", None))}, sort_keys=True,
+                      default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:8]
+
+
+def default_demo_file(experiment: Experiment, env: Env, smoke: bool = False) -> str:
+    """runs/demos/<name>_<demo_fingerprint>.hdf5, so that demos made by another scene, physics (``--timestep``)
+    or demonstrator setting are never picked up; a --smoke run's few demos go to ..._smoke.hdf5, where no full
+    run picks them up."""
+    suffix = "_smoke" if smoke else ""
+    return os.path.join("runs", "demos", f"{experiment.name}_{demo_fingerprint(env)}{suffix}.hdf5")
+
+
+def load_or_make_demos(experiment: Experiment, env: Env, demo_file: str | None = None, num_demos: int | None = None,
+                       smoke: bool = False) -> list:
+    """The demos of ``demo_file`` (a robomimic-layout HDF5 file), else of ``default_demo_file``, made in ``env``
+    (``num_demos``, the experiment's by default) where that file is missing. ``env`` must be the experiment's
+    with the run's physics (``with_physics``)."""
+    path = demo_file or default_demo_file(experiment, env, smoke)
+    if not os.path.exists(path) and demo_file is None:
+        demos = experiment.make_demos(env, num_demos or experiment.num_demos, 0)
+        data.save_demos(path, demos, experiment.obs_keys, experiment.obs_splits,
+                        {"env_name": experiment.name, "fingerprint": demo_fingerprint(env)})
+    demos = data.load_demos(path, experiment.obs_keys)
+    obs_dim, action_dim = demos[0]["obs"].shape[1], demos[0]["actions"].shape[1]
+    if (obs_dim, action_dim) != (env.observation_size, env.action_size):
+        raise data.DemoFileError(f"{path}: demos have obs dim {obs_dim} / action dim {action_dim}, but the "
+                                 f"{experiment.name} env has {env.observation_size} / {env.action_size}")
+    return demos
