@@ -85,6 +85,11 @@ def phases(env: Can, pos: jax.Array) -> jax.Array:
     return jnp.stack([lifted, lifted & over_goal, jnp.all((pos > low) & (pos < high), axis=-1)], axis=-1)
 
 
+def goal_box(env: Can) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The (x, y) corners, low and high, of where the can's centre must be over: the goal quadrant."""
+    return tuple(env.cfg.goal_low[:2]), tuple(env.cfg.goal_high[:2])
+
+
 def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:
     """Above the can, down, close, lift over the walls, carry to a point of the goal quadrant, lower, open, leave.
 

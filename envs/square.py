@@ -78,7 +78,9 @@ class Square(PandaTask):
 
 
 PHASES = ("lifted", "over the peg, lifted", "in the success region")
-LIFTED = 0.05  # m of nut above its resting height that count as lifted
+# m of nut above its resting height that count as lifted: above the 6 cm it is dropped from at reset, which
+# would otherwise count every rollout lifted at its first step
+LIFTED = 0.08
 
 
 def phases(env: Square, pos: jax.Array) -> jax.Array:
@@ -89,6 +91,12 @@ def phases(env: Square, pos: jax.Array) -> jax.Array:
     lifted = height > LIFTED
     return jnp.stack([lifted, lifted & over_peg, over_peg & (pos[..., 2] < env.cfg.table_height + env.cfg.on_peg_height)],
                      axis=-1)
+
+
+def goal_box(env: Square) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The (x, y) corners, low and high, of where the nut's centre must be over: around the peg."""
+    (x, y), r = env.cfg.peg_xy, env.cfg.on_peg_xy
+    return (x - r, y - r), (x + r, y + r)
 
 
 def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:

@@ -9,14 +9,18 @@ One variant per call: the options below change the policy's input (``--obs-histo
 its network (``--denoiser``) or its training (``--pretrain-steps``, ``--lr``), the rest is the experiment
 file's. Every lane is evaluated on the same initial states, deterministically (as the experiments
 evaluate), one episode per env; the JSON is rewritten after each evaluation point, so a killed run keeps
-what it measured. ``--legacy-nut``: Square with the nut of sajax's earlier scene (density 1000, MuJoCo's
-default contact, dropped from 2 cm), for comparison with robosuite's (the default).
+what it measured. Beside it, <out>_paths.npz holds the latest point's rollouts (the object's path at chunk
+starts, success, initial yaw) and, for Can and Square, <out>_paths.png draws them from above; the JSON counts
+how the failures ended (never lifted, dropped, still held at the time limit). ``--legacy-nut``: Square with
+the nut of sajax's earlier scene (density 1000, MuJoCo's default contact, dropped from 2 cm), for comparison
+with robosuite's (the default).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
 from typing import Literal
 
@@ -28,7 +32,7 @@ import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
 from envs import can, core, rotations, square
 from sajax import data, experiment, pipeline, platform, pretrain, report
 from sajax.errors import InputError
-from sajax.io import write_json
+from sajax.io import atomic_path, write_json
 from sajax.rollout import act_and_step
 
 PHASED = {"square": square, "can": can}  # tasks whose rollouts are also tallied by phase
@@ -84,44 +88,88 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
     return task
 
 
-def rollouts(env, policy, norms, params, key, episodes: int, phased):
-    """Deterministic first episodes of ``episodes`` envs: success (E,), length (E,), initial yaw (E,) and, for a
-    task module with ``phases`` (``phased``), which of its PHASES each reached (E, P)."""
+def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
+    """Deterministic first episodes of ``episodes`` envs: success (E,), length (E,), initial yaw (E,), the
+    object's path at chunk starts (E, C, 3) and while alive (E, C); for a task module with ``phases`` and
+    ``goal_box`` (``phased``) also which of its PHASES each reached (E, P), whether the object was still lifted
+    at the end (E,) and its closest approach in x, y to the goal's centre while lifted (E,; inf if never)."""
     num_chunks = math.ceil(env.time_limit / policy.exec_horizon)
     start = jax.vmap(env.reset)(jax.random.split(key, episodes))
 
     def chunk(carry, key):
-        state, ended, success, length, reached = carry
+        state, ended, success, length = carry
         pos = jax.vmap(lambda p: env.object_pose(p)[0])(state.physics)
-        if phased is not None:
-            reached = reached | (phased.phases(env, pos) & ~ended[:, None])
         state, step = act_and_step(policy, env, norms, params, params, state, key, deterministic=True)
         newly = (step.done | step.truncated) & ~ended
         success = jnp.where(newly, step.done, success)
         length = jnp.where(newly, step.episode_length, length)
-        return (state, ended | newly, success, length, reached), None
+        return (state, ended | newly, success, length), (pos, ~ended)
 
     no = jnp.zeros(episodes, bool)
-    width = 0 if phased is None else len(phased.PHASES)
-    carry = (start, no, no, jnp.zeros(episodes, jnp.int32), jnp.zeros((episodes, width), bool))
-    (_, _, success, length, reached), _ = jax.lax.scan(chunk, carry, jax.random.split(jax.random.fold_in(key, 1),
-                                                                                       num_chunks))
+    (_, _, success, length), (paths, alive) = jax.lax.scan(
+        chunk, (start, no, no, jnp.zeros(episodes, jnp.int32)), jax.random.split(jax.random.fold_in(key, 1), num_chunks))
+    paths, alive = jnp.swapaxes(paths, 0, 1), jnp.swapaxes(alive, 0, 1)
     yaw = jax.vmap(lambda p: rotations.yaw_of(env.object_pose(p)[1]))(start.physics)
-    # phases are read at chunk starts, and a success ends the episode inside a chunk, before the next read:
-    # a success has passed every phase (the object cannot reach the goal region without being lifted over it)
-    return success, length, jnp.mod(yaw, 2 * jnp.pi), reached | success[:, None]
+    out = {"success": success, "length": length, "yaw": jnp.mod(yaw, 2 * jnp.pi), "paths": paths, "alive": alive}
+    if phased is not None:
+        inside = phased.phases(env, paths) & alive[..., None]  # (E, C, P)
+        # phases are read at chunk starts, and a success ends the episode inside a chunk, before the next read:
+        # a success has passed every phase (the object cannot reach the goal region without being lifted over it)
+        out["reached"] = jnp.any(inside, axis=1) | success[:, None]
+        last = jnp.sum(alive, axis=1) - 1
+        out["lifted_at_end"] = jnp.take_along_axis(inside[..., 0], last[:, None], axis=1)[:, 0]
+        low, high = (jnp.asarray(c, jnp.float32) for c in phased.goal_box(env))
+        distance = jnp.linalg.norm(paths[..., :2] - (low + high) / 2, axis=-1)
+        out["closest"] = jnp.min(jnp.where(inside[..., 0], distance, jnp.inf), axis=1)
+    return out
 
 
-def summarise(success, length, yaw, reached, phase_names) -> dict:
-    """One lane's numbers from its rollouts (NumPy arrays)."""
+def summarise(rollout: dict, phase_names: tuple[str, ...]) -> dict:
+    """One lane's numbers from its ``rollouts`` (NumPy arrays): success, execution time, success by initial yaw
+    and, for a phased task, the phases reached and how the failures ended (never lifted, dropped, still held)
+    with the median closest approach (cm) of the failures that lifted."""
+    success, length, yaw = rollout["success"], rollout["length"], rollout["yaw"]
     bins = np.minimum((yaw / (2 * np.pi) * YAW_BINS).astype(int), YAW_BINS - 1)
     out = {"success_rate": float(success.mean()),
            "execution_time": float(length[success].mean()) if success.any() else float("nan"),
            "success_by_yaw": [float(success[bins == b].mean()) if (bins == b).any() else float("nan")
                               for b in range(YAW_BINS)]}
     if phase_names:
+        reached, held = rollout["reached"], rollout["lifted_at_end"]
         out["phases"] = {name: float(reached[:, i].mean()) for i, name in enumerate(phase_names)}
+        failed = ~success
+        out["failures"] = {"never lifted": float((failed & ~reached[:, 0]).mean()),
+                           "dropped": float((failed & reached[:, 0] & ~held).mean()),
+                           "held to the end": float((failed & held).mean())}
+        approach = rollout["closest"][failed & reached[:, 0]]
+        out["failed_closest_cm"] = float(np.median(approach) * 100) if approach.size else float("nan")
     return out
+
+
+def plot_paths(path: str, result: dict, rollout: dict, box) -> None:
+    """The object's paths, one column per method (its first seed): from above (the goal's box in black, a dot
+    at each initial position) and its height over time; successes green, failures red."""
+    methods = list(dict.fromkeys(m for m, _ in result["lanes"]))
+    fig, axes = report.subplots(2, len(methods), figsize=(4.5 * len(methods), 8), squeeze=False)
+    for column, method in enumerate(methods):
+        top, side = axes[0, column], axes[1, column]
+        lane = [m for m, _ in result["lanes"]].index(method)
+        paths, alive, success = rollout["paths"][lane], rollout["alive"][lane], rollout["success"][lane]
+        for episode in range(paths.shape[0]):
+            xyz = paths[episode, alive[episode]]
+            color = "tab:green" if success[episode] else "tab:red"
+            top.plot(xyz[:, 0], xyz[:, 1], color=color, alpha=0.4, lw=0.8)
+            top.plot(xyz[:1, 0], xyz[:1, 1], "o", color=color, alpha=0.6, ms=2.5)
+            side.plot(np.arange(len(xyz)), xyz[:, 2], color=color, alpha=0.3, lw=0.8)
+        (x0, y0), (x1, y1) = box
+        top.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="black", lw=1.2)
+        top.set_aspect("equal")
+        top.set_title(f"{method} seed {result['lanes'][lane][1]}: {success.mean():.2f} success")
+        top.set_xlabel("x (m)")
+        top.set_ylabel("y (m)")
+        side.set_xlabel("policy chunk")
+        side.set_ylabel("height (m)")
+    report.save_figure(fig, path)
 
 
 def main(args: Args) -> dict:
@@ -165,33 +213,47 @@ def main(args: Args) -> dict:
         if call + 1 in points:
             train_s = time.perf_counter() - started
             begin = time.perf_counter()
-            out = [np.asarray(x) for x in evaluate(state.ema_params, eval_key)]
+            out = jax.device_get(evaluate(state.ema_params, eval_key))
             point = {"step": (call + 1) * cfg.steps_per_call, "loss": np.mean(losses[-10:], axis=0).tolist(),
                      "pretrain_s": train_s, "eval_s": time.perf_counter() - begin,
-                     "lanes": [summarise(*(x[i] for x in out), phased.PHASES if phased else ())
+                     "lanes": [summarise({k: v[i] for k, v in out.items()}, phased.PHASES if phased else ())
                                for i in range(len(lanes))]}
             result["points"].append(point)
             write_json(args.out, result)
+            save_paths(args.out, result, out, phased and phased.goal_box(single_frame_env))
             print(table(result, point), flush=True)
             started = time.perf_counter()
     return result
 
 
+def save_paths(out: str, result: dict, rollout: dict, box) -> None:
+    """The latest point's rollouts beside the JSON: <out>_paths.npz (every lane's object paths, alive masks,
+    success, initial yaw) and, for a task with a goal ``box``, <out>_paths.png (``plot_paths``)."""
+    stem = os.path.splitext(out)[0]
+    with atomic_path(f"{stem}_paths.npz") as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **{k: rollout[k] for k in ("paths", "alive", "success", "yaw")},
+                            lanes=np.asarray([f"{m} {s}" for m, s in result["lanes"]]))
+    if box is not None:
+        plot_paths(f"{stem}_paths.png", result, rollout, box)
+
+
 def table(result: dict, point: dict) -> str:
     """The point's lanes as a markdown table, and each method's mean with its 95 % interval over seeds."""
     phase_names = list(point["lanes"][0].get("phases", {}))
+    failure_names = list(point["lanes"][0].get("failures", {}))
+    columns = phase_names + [f"failed: {n}" for n in failure_names]
     lines = [f"{result['task']} after {point['step']} steps, {result['args']['episodes']} rollouts per lane",
-             "| lane | success | execution time |" + "".join(f" {n} |" for n in phase_names),
-             "|---|---|---|" + "---|" * len(phase_names)]
+             "| lane | success | execution time |" + "".join(f" {n} |" for n in columns),
+             "|---|---|---|" + "---|" * len(columns)]
     for (method, seed), lane in zip(result["lanes"], point["lanes"]):
+        values = [lane["phases"][n] for n in phase_names] + [lane["failures"][n] for n in failure_names]
         lines.append(f"| {method} {seed} | {lane['success_rate']:.3f} | {lane['execution_time']:.1f} |"
-                     + "".join(f" {lane['phases'][n]:.2f} |" for n in phase_names))
+                     + "".join(f" {v:.2f} |" for v in values))
     for method in dict.fromkeys(m for m, _ in result["lanes"]):
         rates = [lane["success_rate"] for (m, _), lane in zip(result["lanes"], point["lanes"]) if m == method]
         mean, half = report.mean_ci(rates)
         lines.append(f"{method}: success {mean:.3f} ± {half:.3f} (95 % over {len(rates)} seeds)")
     return "\n".join(lines)
-
 
 if __name__ == "__main__":
     import tyro

@@ -1,4 +1,5 @@
-"""experiments/imitation.py's bookkeeping: per-lane success, execution time, phases and success by initial yaw."""
+"""experiments/imitation.py's bookkeeping: per-lane success, execution time, phases, how failures ended, success
+by initial yaw, and the rollouts saved beside the JSON."""
 
 import numpy as np
 from conftest import script
@@ -6,15 +7,35 @@ from conftest import script
 import sajax  # noqa: F401
 
 
-def test_summarise_bins_success_by_initial_yaw():
+def rollout():
+    """Four episodes: a success, a drop, one held to the end, one never lifted (2 chunks each)."""
+    return {"success": np.asarray([True, False, False, False]), "length": np.asarray([100, 400, 400, 400]),
+            "yaw": np.asarray([0.1, 0.2, np.pi, 2 * np.pi - 1e-3]),  # bins 0, 0, 6 and the last
+            "reached": np.asarray([[True, True], [True, False], [True, True], [False, False]]),
+            "lifted_at_end": np.asarray([False, False, True, False]),
+            "closest": np.asarray([0.0, 0.04, 0.02, np.inf]),
+            "paths": np.zeros((4, 2, 3), np.float32), "alive": np.ones((4, 2), bool)}
+
+
+def test_summarise_counts_phases_failures_and_success_by_initial_yaw():
     imitation = script("experiments/imitation.py")
-    yaw = np.asarray([0.1, 0.2, np.pi, 2 * np.pi - 1e-3])  # bins 0, 0, 6 and the last
-    success = np.asarray([True, False, True, True])
-    reached = np.asarray([[True, True], [True, False], [True, True], [False, False]])
-    out = imitation.summarise(success, np.asarray([100, 400, 50, 70]), yaw, reached, ("lifted", "placed"))
-    assert out["success_rate"] == 0.75 and out["execution_time"] == (100 + 50 + 70) / 3
+    out = imitation.summarise(rollout(), ("lifted", "placed"))
+    assert out["success_rate"] == 0.25 and out["execution_time"] == 100
     assert out["phases"] == {"lifted": 0.75, "placed": 0.5}
+    assert out["failures"] == {"never lifted": 0.25, "dropped": 0.25, "held to the end": 0.25}
+    assert np.isclose(out["failed_closest_cm"], 3.0)  # the median of the two failures that lifted: 4 and 2 cm
     by_yaw = out["success_by_yaw"]
-    assert len(by_yaw) == imitation.YAW_BINS and by_yaw[0] == 0.5 and by_yaw[6] == 1.0 and by_yaw[-1] == 1.0
+    assert len(by_yaw) == imitation.YAW_BINS and by_yaw[0] == 0.5 and by_yaw[6] == 0.0 and by_yaw[-1] == 0.0
     assert np.isnan(by_yaw[1])  # no rollout started there
-    assert np.isnan(imitation.summarise(np.zeros(4, bool), np.ones(4), yaw, reached, ())["execution_time"])
+    never = {**rollout(), "success": np.zeros(4, bool)}
+    assert np.isnan(imitation.summarise(never, ())["execution_time"]) and "failures" not in imitation.summarise(never, ())
+
+
+def test_rollouts_are_saved_and_drawn_beside_the_json(tmp_path):
+    imitation = script("experiments/imitation.py")
+    lanes = {k: np.stack([v, v]) for k, v in rollout().items()}  # two lanes
+    result = {"lanes": [["speedaug", 0], ["noaccel", 0]]}
+    imitation.save_paths(str(tmp_path / "run.json"), result, lanes, ((0.2, 0.07), (0.26, 0.13)))
+    saved = np.load(tmp_path / "run_paths.npz")
+    assert saved["paths"].shape == (2, 4, 2, 3) and list(saved["lanes"]) == ["speedaug 0", "noaccel 0"]
+    assert (tmp_path / "run_paths.png").stat().st_size > 0

@@ -103,12 +103,14 @@ def test_contact_cap_is_exact_while_few_contacts_touch(env):
 
 
 def test_phases_follow_the_nut_from_the_table_to_the_peg(env):
-    """square.PHASES, as experiments/imitation.py and square_stages.py tally them: resting, lifted off to the
-    side, lifted over the peg, down around the peg."""
+    """square.PHASES, as experiments/imitation.py and square_stages.py tally them: resting, falling from where
+    reset drops it (not lifted), lifted off to the side, lifted over the peg, down around the peg."""
     rest, peg = 0.82 + square.NUT_HALF_HEIGHT, (0.23, 0.10)
-    path = jnp.asarray([[-0.11, 0.17, rest], [-0.11, 0.17, rest + 0.1], [*peg, rest + 0.1], [*peg, rest + 0.005]])
+    path = jnp.asarray([[-0.11, 0.17, rest], [-0.11, 0.17, rest + env.cfg.drop_height], [-0.11, 0.17, rest + 0.1],
+                        [*peg, rest + 0.1], [*peg, rest + 0.005]])
     np.testing.assert_array_equal(np.asarray(square.phases(env, path)),
-                                  [[False, False, False], [True, False, False], [True, True, False], [False, False, True]])
+                                  [[False, False, False], [False, False, False], [True, False, False], [True, True, False],
+                                   [False, False, True]])
 
 
 def test_robosuite_nut_material_and_the_legacy_one(env):
