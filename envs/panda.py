@@ -79,6 +79,16 @@ class PandaConfig:
         return dataclasses.replace(self, timestep=timestep, substeps=substeps,
                                    gripper_speed=self.gripper_speed * self.substeps / substeps)
 
+    def with_physics(self, timestep: float | None = None, max_contact_points: int | None = None,
+                     impl: backends.Impl = "jax", worlds: int | None = None,
+                     warp_graph_mode: str | None = None) -> "PandaConfig":
+        """The same robot with its physics options changed in one call: ``timestep`` (``at_timestep``) and the
+        contact cap where given, the implementation, Warp's envs per call and graph mode as given."""
+        cfg = self if timestep is None else self.at_timestep(timestep)
+        if max_contact_points is not None:
+            cfg = dataclasses.replace(cfg, max_contact_points=max_contact_points)
+        return dataclasses.replace(cfg, impl=impl, worlds=worlds, warp_graph_mode=warp_graph_mode)
+
 
 def load_scene(task_xml: str, base_pos: tuple[float, float, float],
                max_contact_points: int | None = None, timestep: float | None = None,
@@ -286,21 +296,10 @@ class PandaTask:
         self.object_qpos = int(model.jnt_qposadr[joint])
         self.qpos0 = jnp.asarray(model.qpos0, jnp.float32)
 
-    def with_panda(self, panda: PandaConfig) -> "PandaTask":
-        """The same task with another robot and physics configuration."""
-        return type(self)(dataclasses.replace(self.cfg, panda=panda))
-
-    def with_max_contact_points(self, cap: int | None) -> "PandaTask":
-        """The same task with MJX's contacts capped at ``cap`` per condim group (PandaConfig.max_contact_points)."""
-        return self.with_panda(dataclasses.replace(self.cfg.panda, max_contact_points=cap))
-
-    def with_impl(self, impl: backends.Impl, worlds: int | None = None) -> "PandaTask":
-        """The same task stepped by another MJX implementation (``"warp"``: for up to ``worlds`` envs per call)."""
-        return self.with_panda(dataclasses.replace(self.cfg.panda, impl=impl, worlds=worlds))
-
-    def with_timestep(self, timestep: float) -> "PandaTask":
-        """The same task integrated at ``timestep`` s, control still at 20 Hz (PandaConfig.at_timestep)."""
-        return self.with_panda(self.cfg.panda.at_timestep(timestep))
+    def with_physics(self, **options) -> "PandaTask":
+        """The same task, built anew from its config with the robot's physics options changed
+        (``PandaConfig.with_physics``: timestep, max_contact_points, impl, worlds, warp_graph_mode)."""
+        return type(self)(dataclasses.replace(self.cfg, panda=self.cfg.panda.with_physics(**options)))
 
     @functools.cached_property
     def observation_size(self) -> int:

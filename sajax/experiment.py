@@ -18,6 +18,7 @@ import os
 from typing import Any, Callable
 
 from envs.core import Env
+from envs.panda import PandaTask
 from sajax import data, dppo, pretrain
 from sajax.baselines.demospeedup import DemoSpeedupConfig
 from sajax.baselines.speedtuning import SpeedTuningConfig
@@ -55,14 +56,14 @@ def load(name: str) -> Experiment:
 
 def has_robot(env: Env) -> bool:
     """Whether ``env`` is a robot task, whose physics options (timestep, contact cap, impl) can change."""
-    return hasattr(env, "with_panda")
+    return isinstance(env, PandaTask)
 
 
 def with_physics(experiment: Experiment, timestep: float | None = None, max_contact_points: int | None = None,
                  impl: str = "jax", worlds: int | None = None, warp_graph_mode: str | None = None) -> Experiment:
     """``experiment`` with its robot's physics changed (``--timestep``, ``--max-contact-points``, ``--impl``, the
-    last for up to ``worlds`` envs per vmapped call, and on Warp ``warp_graph_mode``: PandaConfig's fields of
-    those names); unchanged if none is given. Its demos are made in the changed env too, so that they are what
+    last for up to ``worlds`` envs per vmapped call, and on Warp ``warp_graph_mode``: ``PandaTask.with_physics``);
+    unchanged if none is given. Its demos are made in the changed env too, so that they are what
     that physics does."""
     if timestep is None and max_contact_points is None and impl == "jax" and warp_graph_mode is None:
         return experiment
@@ -72,11 +73,8 @@ def with_physics(experiment: Experiment, timestep: float | None = None, max_cont
         if not has_robot(env):
             raise InputError(f"--timestep, --max-contact-points and --impl change a robot's physics; "
                              f"{experiment.name} has none")
-        robot = env.cfg.panda if timestep is None else env.cfg.panda.at_timestep(timestep)
-        robot = dataclasses.replace(robot, impl=impl, worlds=worlds, warp_graph_mode=warp_graph_mode)
-        if max_contact_points is not None:
-            robot = dataclasses.replace(robot, max_contact_points=max_contact_points)
-        return env.with_panda(robot)
+        return env.with_physics(timestep=timestep, max_contact_points=max_contact_points, impl=impl, worlds=worlds,
+                                warp_graph_mode=warp_graph_mode)
 
     try:
         make_env()  # no robot, a timestep that does not divide the control step, a cap below 1: one line, first

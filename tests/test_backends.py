@@ -13,7 +13,7 @@ NUM_ENVS, STEPS = 2, 3
 def run_both(base, step_fn, start, *args):
     """``step_fn(env)`` (a per-env function) run STEPS times, vmapped, from ``start`` on MJX-JAX and on Warp."""
     out = {}
-    for env in (base, base.with_impl("warp", worlds=NUM_ENVS)):
+    for env in (base, base.with_physics(impl="warp", worlds=NUM_ENVS)):
         step, state = jax.jit(jax.vmap(step_fn(env))), start
         for _ in range(STEPS):
             state = step(state, *args)

@@ -27,7 +27,7 @@ def batches(env):
 
     def get(timestep: float):
         if timestep not in made:
-            e = env if timestep == env.cfg.panda.timestep else env.with_timestep(timestep)
+            e = env if timestep == env.cfg.panda.timestep else env.with_physics(timestep=timestep)
             states = jax.jit(jax.vmap(e.reset))(jax.random.split(jax.random.PRNGKey(0), NUM))
             made[timestep] = e, (states, jax.jit(jax.vmap(e.step)))
         return made[timestep]
@@ -94,7 +94,7 @@ def test_gripper_ramps_and_closes(batches, timestep):
 
 def test_coarser_timestep_keeps_control_at_20hz(env):
     """PandaConfig.at_timestep: fewer, longer physics steps per control step, the gripper as fast per second."""
-    coarse = env.with_timestep(0.005)
+    coarse = env.with_physics(timestep=0.005)
     assert coarse.robot.mj_model.opt.timestep == 0.005 and env.robot.mj_model.opt.timestep == 0.002
     cfg = coarse.cfg.panda
     assert cfg.substeps == 10 and cfg.timestep * cfg.substeps == pytest.approx(0.05)

@@ -84,7 +84,7 @@ def test_contact_cap_is_exact_while_few_contacts_touch(env):
     from mujoco.mjx._src.collision_driver import make_condim
 
     cfg = square.default_config()
-    capped = env.with_max_contact_points(32)
+    capped = env.with_physics(max_contact_points=32)
     assert len(make_condim(env.robot.mj_model)) == 104 and len(make_condim(capped.robot.mj_model)) == 40
     with pytest.raises(ValueError, match="max_contact_points"):
         panda.load_scene(os.path.join(panda.ASSETS, "square.xml"), cfg.panda.base_pos, max_contact_points=0)
