@@ -76,14 +76,28 @@ def run(experiment: Experiment, args: Args, resume: bool = False) -> dict:
 
     mesh = sharding.make_mesh(args.devices, args.seed_shards)
     ctx = _Context(experiment, args, policy, env, norms, dataset, demos, pre_cfg, checkpoints, mesh)
+    # the fine-tuning programs of each algorithm: DPPO over its (method, seed) lanes, SpeedTuning over its own
     phases = []
     if dppo_phase_lanes := runconfig.dppo_lanes(args):
         phases.append(_dppo_phase(ctx, dppo_phase_lanes, ft_cfg))
     if "speedtuning" in args.method:
         phases.append(_speedtuning_phase(ctx, [("speedtuning", s) for s in range(args.seeds)]))
+    fresh = [phase for phase in phases if phase.checkpointer.latest_step() is None]  # the rest resume
+    # their evaluation and first iteration compile while pre-training runs, where that is faster
+    compiling = compile_ahead([program for phase in fresh for program in phase.programs()]) if compiles_ahead() else []
+
+    # pre-training: every lane whose fine-tuning has not started yet
+    pretrained = {phase.name: phase.pretrain() for phase in fresh}
+    waiting = time.perf_counter()
+    for thread in compiling:
+        thread.join()
+    if compiling:  # > 0 where the compiles, not pre-training, were the wait: what starting them sooner would save
+        timings["compile_wait_s"] = time.perf_counter() - waiting
+
+    # fine-tuning: DPPO's lanes, then SpeedTuning's
     lanes, curves = [], []
     for phase in phases:
-        phase_curves, phase_timings = _fine_tune(ctx, phase)
+        phase_curves, phase_timings = _fine_tune(ctx, phase, pretrained.get(phase.name))
         lanes += phase.lanes
         curves += phase_curves
         timings.update({f"{phase.name}/{k}": v for k, v in phase_timings.items()})
@@ -123,16 +137,46 @@ class _Context:
 
 @dataclasses.dataclass(frozen=True)
 class _Phase:
-    """One fine-tuning algorithm over its lanes: how to start it, step it and evaluate it (all vmapped)."""
+    """One fine-tuning algorithm over its lanes: how to pre-train its policies, start, step and evaluate it (all
+    vmapped over the lanes), and where it checkpoints."""
 
     name: str
     lanes: list[tuple[str, int]]
     keys: jax.Array  # (S,) one per lane
-    start: Callable[[], tuple[Any, dict]]  # pre-trains, returns (state, timings)
+    pretrain: Callable[[], tuple[Any, dict]]  # pre-trains the lanes: (their stacked EMA params, timings)
+    init: Callable[[Any], Any]  # jitted: pre-trained params -> fine-tuning state
     like: Callable[[], Any]  # a state of the right structure to restore into
-    iterate: Callable  # vmapped, unjitted: state -> (state, metrics)
+    iterate: Any  # jitted with the state's shardings and donated: state -> (state, metrics)
     evaluate: Callable  # vmapped, jitted: (state, keys) -> results
-    shardings: Callable[[Any], Any]
+    shardings: Any  # of the state
+    checkpointer: Checkpointer
+
+    def evaluation_keys(self, iteration: int) -> jax.Array:
+        return jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(self.keys)
+
+    def programs(self) -> list[tuple[Any, tuple]]:
+        """(jitted function, abstract arguments) of its evaluation and iteration, for ``compile_ahead``: built from
+        the state's shape, so that they compile while pre-training makes the state."""
+        placed = jax.tree.map(lambda x, s: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=s, weak_type=x.weak_type),
+                              jax.eval_shape(self.like), self.shardings)
+        return [(self.evaluate, (placed, self.evaluation_keys(0))), (self.iterate, (placed,))]
+
+
+def _phase(ctx: _Context, name: str, lanes: list[tuple[str, int]], keys: jax.Array, policy: PolicySpec,
+           pretrain_lanes, init, iterate, evaluate_lanes) -> _Phase:
+    """A ``_Phase`` from its pure, unbatched ``init`` and ``iterate``: vmapped over the lanes and jitted, the
+    iteration with the lanes' shardings and its state donated."""
+    init = jax.jit(jax.vmap(init))
+    ft_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
+
+    def like():
+        return init(ft_keys, jax.jit(jax.vmap(policy.init))(keys))
+
+    shardings = sharding.finetune_shardings(jax.eval_shape(like), ctx.mesh)
+    iterate = jax.jit(jax.vmap(iterate), in_shardings=(shardings,),
+                      out_shardings=(shardings, sharding.lane_sharding(ctx.mesh)), donate_argnums=0)
+    return _Phase(name, lanes, keys, pretrain_lanes, lambda params: init(ft_keys, params), like, iterate,
+                  evaluate_lanes, shardings, Checkpointer(os.path.join(ctx.checkpoints, name)))
 
 
 def _lane_keys(lanes, salt: int) -> jax.Array:
@@ -160,10 +204,8 @@ def _dppo_phase(ctx: _Context, lanes: list[tuple[str, int]], ft_cfg: dppo.DPPOCo
     sharding.check_divisible(ctx.mesh, len(lanes), ft_cfg.num_envs)
     keys = dppo_lane_keys(lanes)
     init, iterate = dppo.make_finetune(ft_cfg, ctx.policy, ctx.env, ctx.norms)
-    init = jax.jit(jax.vmap(init))
-    ft_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
 
-    def start():
+    def pretrain_lanes():
         timings = {}
         row_tempo, timings["demospeedup"] = _demospeedup_tempos(ctx, lanes, keys)
         begin = time.perf_counter()
@@ -171,12 +213,11 @@ def _dppo_phase(ctx: _Context, lanes: list[tuple[str, int]], ft_cfg: dppo.DPPOCo
             ctx.args, lanes, ctx.policy, ctx.pre_cfg, ctx.dataset,
             Checkpointer(os.path.join(ctx.checkpoints, "pretrain")), row_tempo=row_tempo, mesh=ctx.mesh)
         timings["pretrain_s"] = time.perf_counter() - begin
-        return init(ft_keys, pre.ema_params), timings
+        return pre.ema_params, timings
 
     evaluate_lanes = jax.jit(jax.vmap(lambda state, key: evaluate.evaluate(
         ctx.policy, ctx.env, ctx.norms, state.frozen, state.params["actor"], key, ctx.args.eval_episodes)))
-    return _Phase("dppo", lanes, keys, start, lambda: init(ft_keys, jax.jit(jax.vmap(ctx.policy.init))(keys)),
-                  jax.vmap(iterate), evaluate_lanes, lambda state: sharding.finetune_shardings(state, ctx.mesh))
+    return _phase(ctx, "dppo", lanes, keys, ctx.policy, pretrain_lanes, init, iterate, evaluate_lanes)
 
 
 def _speedtuning_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
@@ -186,22 +227,19 @@ def _speedtuning_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
     sharding.check_divisible(ctx.mesh, len(lanes), cfg.num_envs)
     keys = _lane_keys(lanes, 4)
     init, iterate, greedy_tempo = speedtuning.make_speedtuning(cfg, policy, ctx.env, ctx.norms)
-    init = jax.jit(jax.vmap(init))
-    dqn_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
 
-    def start():
+    def pretrain_lanes():
         begin = time.perf_counter()
         ones = jnp.ones(len(lanes))
         pre, log = pretrain.pretrain(ctx.pre_cfg, policy, ctx.dataset, keys, ones, ones, progress=ctx.args.progress,
                                      checkpointer=Checkpointer(os.path.join(ctx.checkpoints, "speedtuning_pretrain")),
                                      mesh=ctx.mesh)
-        return init(dqn_keys, pre.ema_params), {"pretrain_log": log, "pretrain_s": time.perf_counter() - begin}
+        return pre.ema_params, {"pretrain_log": log, "pretrain_s": time.perf_counter() - begin}
 
     evaluate_lanes = jax.jit(jax.vmap(lambda state, key: evaluate.evaluate(
         policy, ctx.env, ctx.norms, state.policy_params, state.policy_params, key, ctx.args.eval_episodes,
         tempo_fn=greedy_tempo(state.params))))
-    return _Phase("speedtuning", lanes, keys, start, lambda: init(dqn_keys, jax.jit(jax.vmap(policy.init))(keys)),
-                  jax.vmap(iterate), evaluate_lanes, lambda state: sharding.finetune_shardings(state, ctx.mesh))
+    return _phase(ctx, "speedtuning", lanes, keys, policy, pretrain_lanes, init, iterate, evaluate_lanes)
 
 
 def compiles_ahead() -> bool:
@@ -230,37 +268,18 @@ def compile_ahead(programs: Sequence[tuple[Any, tuple]]) -> list[threading.Threa
     return threads
 
 
-def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
-    """The host loop of one phase: start or resume, iterate, evaluate and checkpoint; returns (curves, timings)."""
+def _fine_tune(ctx: _Context, phase: _Phase, pretrained: tuple[Any, dict] | None) -> tuple[list[list[dict]], dict]:
+    """The host loop of one phase: start from its ``pretrained`` (EMA params, timings) or resume from its
+    latest checkpoint (``pretrained`` None), iterate, evaluate and checkpoint; returns (curves, timings)."""
     from tqdm.auto import tqdm
 
-    args = ctx.args
-    checkpointer = Checkpointer(os.path.join(ctx.checkpoints, phase.name))
+    args, checkpointer = ctx.args, phase.checkpointer
     curves: list[list[dict]] = [[] for _ in phase.lanes]
     rows: list[dict] = []
-    fresh = checkpointer.latest_step() is None
-    # the programs are built from the state's shape, so that they can compile while pre-training makes the state
-    like = jax.eval_shape(phase.like)
-    shardings = phase.shardings(like)
-    iterate = jax.jit(phase.iterate, in_shardings=(shardings,), out_shardings=(shardings, sharding.lane_sharding(ctx.mesh)),
-                      donate_argnums=0)
-
-    def evaluation_keys(iteration: int) -> jax.Array:
-        return jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(phase.keys)
-
+    fresh = pretrained is not None
     if fresh:
-        compiling = []
-        if compiles_ahead():
-            placed = jax.tree.map(lambda x, s: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=s, weak_type=x.weak_type),
-                                  like, shardings)
-            compiling = compile_ahead([(phase.evaluate, (placed, evaluation_keys(0))), (iterate, (placed,))])
-        state, timings = phase.start()
-        waiting = time.perf_counter()
-        for thread in compiling:
-            thread.join()
-        if compiling:  # > 0 where the compiles, not pre-training, were the wait: what starting them sooner would save
-            timings["compile_wait_s"] = time.perf_counter() - waiting
-        first = 1
+        params, timings = pretrained
+        state, first = phase.init(params), 1
     else:  # resume: the state holds the frozen pre-trained params; the normalisers come saved
         done, saved, meta = checkpointer.restore({"state": phase.like(), "normalisers": ctx.norms})
         state, curves, rows, timings, first = saved["state"], meta["curves"], meta["rows"], meta["timings"], done + 1
@@ -280,7 +299,7 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
         nonlocal clock
         # one jitted call with no progress of its own (on CPU a Square evaluation takes minutes): say so
         bar.set_postfix_str(f"evaluating {args.eval_episodes} rollouts x {len(phase.lanes)}", refresh=True)
-        result = jax.device_get(phase.evaluate(state, evaluation_keys(iteration)))
+        result = jax.device_get(phase.evaluate(state, phase.evaluation_keys(iteration)))
         steps, failed, diverged = jax.device_get((state.env_steps, state.failed_episodes, state.diverged_chunks))
         # the wall clock goes into the checkpoint too, so that a run killed and resumed still adds up
         now = time.perf_counter()
@@ -301,11 +320,11 @@ def _fine_tune(ctx: _Context, phase: _Phase) -> tuple[list[list[dict]], dict]:
         bar.set_postfix({m: f"{np.mean([result['success_rate'][i] for i, lane in enumerate(phase.lanes) if lane[0] == m]):.2f}"
                          for m in methods})
 
-    state = jax.device_put(state, shardings)
+    state = jax.device_put(state, phase.shardings)
     if fresh:  # the pre-trained policies' point (a run resumed from its iteration-0 checkpoint has it)
         record(0, None)
     for iteration in bar:
-        state, metrics = iterate(state)
+        state, metrics = phase.iterate(state)
         # wait for it, so that the bar counts finished iterations rather than dispatched ones
         jax.block_until_ready(metrics)
         if iteration % args.eval_every == 0 or iteration == args.iterations:

@@ -222,7 +222,7 @@ def test_compiling_ahead_changes_no_result(tmp_path, monkeypatch):
         runs[ahead], timings[ahead] = results["runs"], results["timings"]
     np.testing.assert_equal(runs[True], runs[False])  # NaN as NaN: an evaluation without a success has no mean time
     # the wait for the background compiles after pre-training is reported where they ran, and only there
-    assert timings[True]["dppo/compile_wait_s"] >= 0 and "dppo/compile_wait_s" not in timings[False]
+    assert timings[True]["compile_wait_s"] >= 0 and "compile_wait_s" not in timings[False]
 
 
 def test_smoke_size_builds_its_env_from_a_changed_config():
