@@ -165,7 +165,7 @@ class _Phase:
 def _phase(ctx: _Context, name: str, lanes: list[tuple[str, int]], keys: jax.Array, policy: PolicySpec,
            pretrain_lanes, init, iterate, evaluate_lanes) -> _Phase:
     """A ``_Phase`` from its pure, unbatched ``init`` and ``iterate``: vmapped over the lanes and jitted, the
-    iteration with the lanes' shardings and its state donated."""
+    iteration as pre-training's (``sharding.lane_program``)."""
     init = jax.jit(jax.vmap(init))
     ft_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys)
 
@@ -173,9 +173,8 @@ def _phase(ctx: _Context, name: str, lanes: list[tuple[str, int]], keys: jax.Arr
         return init(ft_keys, jax.jit(jax.vmap(policy.init))(keys))
 
     shardings = sharding.finetune_shardings(jax.eval_shape(like), ctx.mesh)
-    iterate = jax.jit(jax.vmap(iterate), in_shardings=(shardings,),
-                      out_shardings=(shardings, sharding.lane_sharding(ctx.mesh)), donate_argnums=0)
-    return _Phase(name, lanes, keys, pretrain_lanes, lambda params: init(ft_keys, params), like, iterate,
+    return _Phase(name, lanes, keys, pretrain_lanes, lambda params: init(ft_keys, params), like,
+                  sharding.lane_program(iterate, shardings, ctx.mesh),
                   evaluate_lanes, shardings, Checkpointer(os.path.join(ctx.checkpoints, name)))
 
 

@@ -123,7 +123,7 @@ def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, key
     seconds or more after the last save (0: after every call), and after the last call; a run resumes from
     the latest one. A crash loses at most that much pre-training; saving after every call costs more than it
     keeps: one save of Square's 4 seeds (42 MB) takes about 0.5 s on a 2-core CPU, 200 saves per 100K steps.
-    With a ``mesh`` the lanes are split over its "seed" axis (the dataset is replicated).
+    With a ``mesh`` the lanes are split over its "seed" axis (the dataset is replicated); one device by default.
     """
     from tqdm.auto import tqdm
 
@@ -135,13 +135,10 @@ def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, key
     if checkpointer is not None and checkpointer.latest_step() is not None:
         done, state, meta = checkpointer.restore(state)
         log = meta["log"]
-    if mesh is None:
-        run = jax.jit(jax.vmap(run), donate_argnums=0)
-    else:
-        shardings = sharding.lane_shardings(state, mesh)
-        state = jax.device_put(state, shardings)
-        run = jax.jit(jax.vmap(run), in_shardings=(shardings,), out_shardings=(shardings, sharding.lane_sharding(mesh)),
-                      donate_argnums=0)
+    mesh = mesh or sharding.make_mesh(1)
+    shardings = sharding.lane_shardings(state, mesh)
+    state = jax.device_put(state, shardings)
+    run = sharding.lane_program(run, shardings, mesh)
     calls = -(-cfg.steps // cfg.steps_per_call)
     bar = tqdm(range(done, calls), desc=f"pre-train x{keys.shape[0]}", disable=not progress, initial=done, total=calls)
     last_save = time.perf_counter()

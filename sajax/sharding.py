@@ -13,7 +13,7 @@ device applies is the average over the whole batch. One device is the same progr
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import jax
 import numpy as np
@@ -53,6 +53,14 @@ def lane_sharding(mesh: Mesh) -> NamedSharding:
 def lane_shardings(tree: Any, mesh: Mesh) -> Any:
     """Every leaf split along its leading lane axis."""
     return jax.tree.map(lambda x: lane_sharding(mesh), tree)
+
+
+def lane_program(step: Callable, shardings: Any, mesh: Mesh) -> Callable:
+    """One lane's ``step(state) -> (state, metrics)`` vmapped over the lanes and jitted as both host loops
+    (pre-training, fine-tuning) run it: the state in and out with ``shardings``, the metrics split along the
+    lanes, and the state donated, so that each call updates it in place."""
+    return jax.jit(jax.vmap(step), in_shardings=(shardings,), out_shardings=(shardings, lane_sharding(mesh)),
+                   donate_argnums=0)
 
 
 def finetune_shardings(state: Any, mesh: Mesh) -> Any:
