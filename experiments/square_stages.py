@@ -24,10 +24,10 @@ import numpy as np
 
 import sajax  # noqa: F401  (the CPU XLA flag, before JAX initialises)
 from envs import scripted, square
+from experiments import imitation
 from sajax import data, experiment, pipeline, platform, pretrain, runconfig
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
-from sajax.rollout import act_and_step
 
 STAGES = square.PHASES + ("success",)
 
@@ -60,19 +60,10 @@ def reached_stages(env: square.Square, nut: np.ndarray, alive: np.ndarray, succe
 
 
 def stages(env, policy, params, norms, episodes: int, key: jax.Array) -> dict[str, float]:
-    """STAGES reached by the first episode of each of ``episodes`` deterministic policy rollouts."""
-    num_chunks = -(-env.time_limit // policy.exec_horizon)
-
-    def chunk(state, key):
-        nut = jax.vmap(lambda p: env.object_pose(p)[0])(state.physics)  # at the chunk's start
-        state, step = act_and_step(policy, env, norms, params, params, state, key, deterministic=True)
-        return state, (nut, step.done, step.done | step.truncated)
-
-    run = jax.jit(lambda key: jax.lax.scan(chunk, jax.vmap(env.reset)(jax.random.split(key, episodes)),
-                                           jax.random.split(jax.random.fold_in(key, 1), num_chunks))[1])
-    nut, done, ended = (np.asarray(x) for x in run(key))
-    alive = np.cumsum(ended, axis=0) - ended == 0  # (T, E): the first episode is still going at this chunk
-    return reached_stages(env, nut, alive, (alive & done).any(axis=0))
+    """STAGES reached by the first episode of each of ``episodes`` deterministic policy rollouts
+    (``imitation.rollouts``)."""
+    out = jax.device_get(jax.jit(lambda key: imitation.rollouts(env, policy, norms, params, key, episodes, square))(key))
+    return {name: float(r.mean()) for name, r in zip(STAGES, list(out["reached"].T) + [out["success"]])}
 
 
 def demonstrator_stages(env: square.Square, speed: float, episodes: int, key: jax.Array) -> dict[str, float]:
