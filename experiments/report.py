@@ -16,14 +16,11 @@ import csv
 import glob
 import json
 import os
-import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from sajax import evaluate, report  # noqa: E402
-from sajax.io import write_text  # noqa: E402
+from sajax import report
+from sajax.io import write_text
 
 
 def load(path: str) -> dict:
@@ -74,28 +71,16 @@ def merge(results: list[dict]) -> dict:
 
 
 def table(merged: dict, goals: list[tuple[float, float]]) -> str:
-    header = "| method | " + " | ".join(f"({s:g}, ×{x:g}) env steps (failed episodes)" for s, x in goals)
-    lines = [f"# {merged['task']}: steps to first reach (success rate, speed-up)", "",
+    def finals(seeds: list[dict]) -> list[str]:
+        last = [seed["final"] for seed in seeds]
+        return [report.fmt([p["success_rate"] for p in last]), report.fmt([p["execution_time"] for p in last], 1),
+                report.path_efficiency(last, merged["reference_path_length"])]
+
+    lines = [f"# {merged['task']}: env steps (failed episodes) to first reach (success rate, speed-up)", "",
              f"Reference: pre-trained No-Accel execution time {merged['reference_time']:.2f} steps. "
              "Mean over the seeds that reached the goal; [reached / seeds]; N/A when none did.", "",
-             header + " | final success | final time | final path efficiency |", "|---|" + "---|" * (len(goals) + 3)]
-    for method, seeds in merged["runs"].items():
-        cells = []
-        for s, x in goals:
-            hits = [evaluate.steps_to_goal(seed["curve"], s, x, merged["reference_time"]) for seed in seeds]
-            reached = [h for h in hits if h is not None]
-            if reached:
-                steps = np.mean([h["env_steps"] for h in reached])
-                failed = np.mean([h["failed_episodes"] for h in reached])
-                cells.append(f"{steps / 1e3:.1f}K ({failed:.0f}) [{len(reached)}/{len(hits)}]")
-            else:
-                cells.append(f"N/A [0/{len(hits)}]")
-        final_success = report.fmt([seed["final"]["success_rate"] for seed in seeds])
-        final_time = report.fmt([seed["final"]["execution_time"] for seed in seeds], 1)
-        reference_path = merged["reference_path_length"]
-        efficiency = (report.fmt([reference_path / seed["final"]["path_length"] for seed in seeds])
-                      if reference_path and all("path_length" in seed["final"] for seed in seeds) else "n/a")
-        lines.append(f"| {method} | " + " | ".join(cells) + f" | {final_success} | {final_time} | {efficiency} |")
+             *report.steps_to_goal_table(merged["runs"], goals, merged["reference_time"], finals,
+                                         ("final success", "final time", "final path efficiency"))]
     return "\n".join(lines) + "\n"
 
 

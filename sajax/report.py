@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import csv
 import math
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
+from sajax import evaluate
 from sajax.io import atomic_path, write_text
 
 
@@ -93,35 +94,50 @@ def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
              "| method | pre-trained success | pre-trained time | final success | final time | env steps |"
              " final path efficiency |",
              "|---|---|---|---|---|---|---|"]
-    reference_path = results.get("reference_path_length")
     for method in results["methods"]:
         seeds = results["runs"][method]
         first = [s["curve"][0] for s in seeds]
         last = [s["curve"][-1] for s in seeds]
-        efficiency = "n/a"
-        if reference_path and all("path_length" in p for p in last):
-            efficiency = fmt([reference_path / p["path_length"] for p in last])
         lines.append(f"| {method} | {fmt([p['success_rate'] for p in first])} | "
                      f"{fmt([p['execution_time'] for p in first], 1)} | {fmt([p['success_rate'] for p in last])} | "
                      f"{fmt([p['execution_time'] for p in last], 1)} | {int(np.mean([p['env_steps'] for p in last]))} |"
-                     f" {efficiency} |")
+                     f" {path_efficiency(last, results.get('reference_path_length'))} |")
     if goals:
-        lines += ["", "Env steps (failed episodes) to first reach (success, speed-up), mean over seeds that reached it:",
-                  "", "| method | " + " | ".join(f"({s}, x{x})" for s, x in goals) + " |",
-                  "|---|" + "---|" * len(goals)]
-        for method in results["methods"]:
-            cells = []
-            for index in range(len(goals)):
-                hits = [s["goals"][index] for s in results["runs"][method]]
-                reached = [h for h in hits if h is not None]
-                if not reached:
-                    cells.append("N/A")
-                    continue
+        lines += ["", "Env steps (failed episodes) to first reach (success, speed-up), mean over the seeds that "
+                  "reached it; [reached / seeds]:", "",
+                  *steps_to_goal_table({m: results["runs"][m] for m in results["methods"]}, goals,
+                                       results["reference_time"])]
+    return "\n".join(lines) + "\n"
+
+
+def path_efficiency(points: Sequence[dict], reference_path: float | None) -> str:
+    """The demos' mean path length over each point's (mean ± 95 % CI), or n/a where a length is missing."""
+    if not reference_path or not all("path_length" in p for p in points):
+        return "n/a"
+    return fmt([reference_path / p["path_length"] for p in points])
+
+
+def steps_to_goal_table(runs: dict[str, list[dict]], goals: Sequence[tuple[float, float]], reference_time: float,
+                        extra: Callable[[list[dict]], list[str]] | None = None, extra_names: Sequence[str] = ()
+                        ) -> list[str]:
+    """Markdown rows: per method (its seed records), env steps (failed episodes) to first reach each (success,
+    speed-up) goal, mean over the seeds that reached it, [reached / seeds], N/A where none did; ``extra``
+    columns (``extra_names``) from the seed records."""
+    lines = ["| method | " + " | ".join(f"({s:g}, ×{x:g})" for s, x in goals) + "".join(f" | {n}" for n in extra_names)
+             + " |", "|---|" + "---|" * (len(goals) + len(extra_names))]
+    for method, seeds in runs.items():
+        cells = []
+        for s, x in goals:
+            hits = [evaluate.steps_to_goal(seed["curve"], s, x, reference_time) for seed in seeds]
+            reached = [h for h in hits if h is not None]
+            if reached:
                 steps = np.mean([h["env_steps"] for h in reached])
                 failed = np.mean([h["failed_episodes"] for h in reached])
                 cells.append(f"{steps / 1e3:.1f}K ({failed:.0f}) [{len(reached)}/{len(hits)}]")
-            lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+            else:
+                cells.append(f"N/A [0/{len(hits)}]")
+        lines.append(f"| {method} | " + " | ".join(cells + (extra(seeds) if extra else [])) + " |")
+    return lines
 
 
 def _wall_clock(results: dict) -> list[str]:
