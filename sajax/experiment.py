@@ -101,17 +101,24 @@ def smoke_sized(experiment: Experiment) -> Experiment:
 _STEPPING_FIELDS = ("impl", "worlds", "warp_graph_mode", "max_contact_points")
 
 
-def demo_fingerprint(env: Env) -> str:
-    """8 hex digits of what makes an env's demos: its config (scene, physics, object ranges, time limit) less
-    the fields that only change how the physics is stepped."""
+def env_settings(env: Env, leave_out: tuple[str, ...] = ()) -> dict:
+    """An env's class and config (scene, physics, object ranges, time limit) as JSON values, less the config
+    fields named in ``leave_out`` at any depth: what config.json records of a run's env."""
 
     def settings(cfg: Any) -> Any:
-        if not dataclasses.is_dataclass(cfg):
-            return cfg
-        return {f.name: settings(getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in _STEPPING_FIELDS}
+        if dataclasses.is_dataclass(cfg):
+            return {f.name: settings(getattr(cfg, f.name)) for f in dataclasses.fields(cfg) if f.name not in leave_out}
+        if isinstance(cfg, (tuple, list)):
+            return [settings(x) for x in cfg]
+        return cfg if cfg is None or isinstance(cfg, (bool, int, float, str)) else str(cfg)
 
-    text = json.dumps({"env": type(env).__name__, "config": settings(getattr(env, "cfg", None))}, sort_keys=True,
-                      default=str)
+    return {"env": type(env).__name__, "config": settings(getattr(env, "cfg", None))}
+
+
+def demo_fingerprint(env: Env) -> str:
+    """8 hex digits of what makes an env's demos: its ``env_settings`` less the fields that only change how
+    the physics is stepped."""
+    text = json.dumps(env_settings(env, _STEPPING_FIELDS), sort_keys=True)
     return hashlib.sha1(text.encode()).hexdigest()[:8]
 
 

@@ -29,7 +29,7 @@ from sajax.baselines import speedtuning
 from sajax.baselines.demospeedup import frame_tempos
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
-from sajax.experiment import Experiment
+from sajax.experiment import Experiment, env_settings
 from sajax.io import write_json
 from sajax.policy import PolicySpec
 from sajax.runconfig import Args
@@ -60,14 +60,14 @@ def run(experiment: Experiment, args: Args, resume: bool = False) -> dict:
     env = experiment.make_env()
     if notice := runconfig.gpu_sized_notice(env, args, ft_cfg, policy, runconfig.lane_count(args)):
         print(notice, file=sys.stderr, flush=True)
-    write_json(os.path.join(args.out, "config.json"), {"task": experiment.name, "args": dataclasses.asdict(args),
-                                                       "policy": dataclasses.asdict(policy),
-                                                       "pretrain": dataclasses.asdict(pre_cfg),
-                                                       "dppo": dataclasses.asdict(ft_cfg),
-                                                       "demospeedup": dataclasses.asdict(experiment.demospeedup),
-                                                       "speedtuning": dataclasses.asdict(experiment.speedtuning),
-                                                       "speedtuning_horizon": experiment.speedtuning_horizon,
-                                                       "device": str(jax.devices()[0])})
+    config = {"task": experiment.name, "args": dataclasses.asdict(args), "env": env_settings(env),
+              "policy": dataclasses.asdict(policy), "pretrain": dataclasses.asdict(pre_cfg),
+              "dppo": dataclasses.asdict(ft_cfg), "demospeedup": dataclasses.asdict(experiment.demospeedup),
+              "speedtuning": dataclasses.asdict(experiment.speedtuning),
+              "speedtuning_horizon": experiment.speedtuning_horizon, "device": str(jax.devices()[0])}
+    if resume:  # the experiment file, or sajax's defaults, may have changed since the run started
+        runconfig.check_resumable(runconfig.saved_run(args.out)[0], config)
+    write_json(os.path.join(args.out, "config.json"), config)
     demos_started = time.perf_counter()
     demos = runconfig.demos(experiment, args, env)
     timings = {"demos_s": time.perf_counter() - demos_started}

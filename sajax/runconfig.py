@@ -7,7 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-from typing import Literal
+from typing import Any, Literal
 
 import jax
 
@@ -170,6 +170,28 @@ def saved_run(run_dir: str) -> tuple[dict, Args]:
     with open(path) as f:
         config = json.load(f)
     return config, Args(**{**config["args"], "method": tuple(config["args"]["method"])})  # JSON made it a list
+
+
+# what a resumed run may change: the loop lengths, its progress bars, where its directory is, the device
+RESUME_MAY_CHANGE = ("args.iterations", "args.eval_every", "args.progress", "args.resume", "args.out", "device")
+
+
+def check_resumable(saved: dict, config: dict) -> None:
+    """Raises InputError where ``config`` (the resumed run's) differs from the ``saved`` config.json in anything
+    but RESUME_MAY_CHANGE: a changed experiment file (scene, physics, policy, sizes) would otherwise continue the
+    checkpoints under other settings. Keys an older config.json lacks are not compared."""
+
+    def differences(a: Any, b: Any, path: str) -> list[str]:
+        if path in RESUME_MAY_CHANGE:
+            return []
+        if isinstance(a, dict) and isinstance(b, dict):
+            return [d for k in a.keys() & b.keys() for d in differences(a[k], b[k], f"{path}.{k}".lstrip("."))]
+        return [] if json.dumps(a) == json.dumps(b) else [path]
+
+    changed = differences(saved, json.loads(json.dumps(config)), "")
+    if changed:
+        raise InputError(f"the run's settings changed since it started ({', '.join(sorted(changed))}): resume "
+                         "it with the experiment file and sajax version that started it, or start a new run")
 
 
 def resumed_args(args: Args) -> Args:

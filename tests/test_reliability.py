@@ -175,6 +175,26 @@ def test_a_used_output_directory_is_not_overwritten(runs):
         pipeline.run(tiny_task(), runconfig.Args(seeds=1, iterations=2, out=str(root / "whole"), progress=False))
 
 
+@pytest.mark.slow
+def test_a_run_resumed_under_changed_settings_is_refused(runs):
+    """An experiment file edited since the run started (here its learning rate) would continue the checkpoints
+    under other settings: --resume says what changed instead."""
+    root, task = runs[0], tiny_task()
+    changed = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, lr=3e-4))
+    with pytest.raises(SystemExit, match=r"settings changed since it started \(pretrain\.lr\)"):
+        cli.main(changed, ["--resume", str(root / "whole")])
+
+
+def test_resumable_configs_may_differ_only_in_loop_lengths_progress_and_device():
+    saved = {"args": {"iterations": 4, "eval_every": 2, "progress": True, "vmax": 3.0}, "device": "cpu",
+             "env": {"env": "Square", "config": {"panda": {"timestep": 0.002}}}}
+    runconfig.check_resumable(saved, {**saved, "args": {**saved["args"], "iterations": 9, "progress": False},
+                                      "device": "cuda:0", "new_key": 1})
+    moved = {**saved, "env": {"env": "Square", "config": {"panda": {"timestep": 0.005}}}, "args": {"vmax": 2.0}}
+    with pytest.raises(InputError, match=r"\(args\.vmax, env\.config\.panda\.timestep\)"):
+        runconfig.check_resumable(saved, moved)
+
+
 def test_resume_keeps_the_saved_loop_lengths_unless_given(tmp_path):
     write_json(str(tmp_path / "config.json"), {"args": dataclasses.asdict(runconfig.Args(iterations=7, eval_every=5))})
     saved = runconfig.resumed_args(runconfig.Args(resume=str(tmp_path)))
