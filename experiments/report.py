@@ -19,7 +19,7 @@ import os
 
 import numpy as np
 
-from sajax import report
+from sajax import experiment, report
 from sajax.io import write_text
 
 
@@ -67,7 +67,12 @@ def merge(results: list[dict]) -> dict:
     reference = float(np.nanmean(noaccel)) if noaccel else float(results[0]["reference_time"])
     return {"task": results[0]["task"], "runs": runs, "reference_time": reference,
             "eval_episodes": results[0]["eval_episodes"],
-            "reference_path_length": results[0].get("reference_path_length")}
+            "reference_path_length": results[0].get("reference_path_length"), "paper": paper_table(results[0]["task"])}
+
+
+def paper_table(task: str) -> tuple:
+    """The paper's Table 1 entries of a task (its experiment file's ``paper``), none for others."""
+    return experiment.load(task).paper if task in experiment.NAMES else ()
 
 
 def table(merged: dict, goals: list[tuple[float, float]]) -> str:
@@ -80,7 +85,7 @@ def table(merged: dict, goals: list[tuple[float, float]]) -> str:
              f"Reference: pre-trained No-Accel execution time {merged['reference_time']:.2f} steps. "
              "Mean over the seeds that reached the goal; [reached / seeds]; N/A when none did.", "",
              *report.steps_to_goal_table(merged["runs"], goals, merged["reference_time"], finals,
-                                         ("final success", "final time", "final path efficiency"))]
+                                         ("final success", "final time", "final path efficiency"), merged["paper"])]
     return "\n".join(lines) + "\n"
 
 

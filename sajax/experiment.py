@@ -39,6 +39,9 @@ class Experiment:
     pretrain: pretrain.PretrainConfig
     dppo: dppo.DPPOConfig
     goals: tuple[tuple[float, float], ...] = ()  # (success, speed-up) goals for the steps-to-goal table
+    # the paper's Table 1 beside ours: (method, success, speed-up, env steps, failed episodes), None where the
+    # paper's runs never reached the goal; its Accel is Accel(x2), ours at the default --v 2
+    paper: tuple[tuple[str, float, float, float | None, float | None], ...] = ()
     demospeedup: DemoSpeedupConfig = DemoSpeedupConfig()
     speedtuning: SpeedTuningConfig = SpeedTuningConfig()
     speedtuning_horizon: int = 32  # SpeedTuning's prediction horizon (paper: 6 for the maze, 32 otherwise)

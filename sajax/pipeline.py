@@ -110,6 +110,7 @@ def run(experiment: Experiment, args: Args, resume: bool = False) -> dict:
         runs[method].append(report.seed_record(seed, curve, goals=goals))
     results = {"task": experiment.name, "methods": list(args.method), "seeds": args.seeds, "eval_episodes": args.eval_episodes,
                "reference_time": reference, "goals": [list(g) for g in experiment.goals], "runs": runs,
+               "paper": [list(entry) for entry in experiment.paper],
                "demospeedup": timings.get("dppo/demospeedup", {}),
                "reference_path_length": (float(np.mean([experiment.demo_path_length(d) for d in demos]))
                                          if experiment.demo_path_length else None),

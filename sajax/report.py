@@ -106,7 +106,7 @@ def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
         lines += ["", "Env steps (failed episodes) to first reach (success, speed-up), mean over the seeds that "
                   "reached it; [reached / seeds]:", "",
                   *steps_to_goal_table({m: results["runs"][m] for m in results["methods"]}, goals,
-                                       results["reference_time"])]
+                                       results["reference_time"], paper=results.get("paper", ()))]
     return "\n".join(lines) + "\n"
 
 
@@ -118,16 +118,20 @@ def path_efficiency(points: Sequence[dict], reference_path: float | None) -> str
 
 
 def steps_to_goal_table(runs: dict[str, list[dict]], goals: Sequence[tuple[float, float]], reference_time: float,
-                        extra: Callable[[list[dict]], list[str]] | None = None, extra_names: Sequence[str] = ()
-                        ) -> list[str]:
+                        extra: Callable[[list[dict]], list[str]] | None = None, extra_names: Sequence[str] = (),
+                        paper: Sequence[Sequence] = ()) -> list[str]:
     """Markdown rows: per method (its seed records), env steps (failed episodes) to first reach each (success,
-    speed-up) goal, mean over the seeds that reached it, [reached / seeds], N/A where none did; ``extra``
-    columns (``extra_names``) from the seed records."""
-    lines = ["| method | " + " | ".join(f"({s:g}, ×{x:g})" for s, x in goals) + "".join(f" | {n}" for n in extra_names)
-             + " |", "|---|" + "---|" * (len(goals) + len(extra_names))]
+    speed-up) goal, mean over the seeds that reached it, [reached / seeds], N/A where none did; beside each
+    goal the ``paper``'s (method, success, speed-up, env steps, failed episodes) where it has the goal;
+    ``extra`` columns (``extra_names``) from the seed records."""
+    papers = {(m, s, x): (steps, failed) for m, s, x, steps, failed in paper}
+    in_paper = [any((s, x) == (ps, px) for _, ps, px, _, _ in paper) for s, x in goals]
+    names = [name for (s, x), shown in zip(goals, in_paper)
+             for name in [f"({s:g}, ×{x:g})"] + (["the paper"] if shown else [])]
+    lines = ["| method | " + " | ".join(names + list(extra_names)) + " |", "|---|" + "---|" * (len(names) + len(extra_names))]
     for method, seeds in runs.items():
         cells = []
-        for s, x in goals:
+        for (s, x), shown in zip(goals, in_paper):
             hits = [evaluate.steps_to_goal(seed["curve"], s, x, reference_time) for seed in seeds]
             reached = [h for h in hits if h is not None]
             if reached:
@@ -136,8 +140,20 @@ def steps_to_goal_table(runs: dict[str, list[dict]], goals: Sequence[tuple[float
                 cells.append(f"{steps / 1e3:.1f}K ({failed:.0f}) [{len(reached)}/{len(hits)}]")
             else:
                 cells.append(f"N/A [0/{len(hits)}]")
+            if shown:
+                cells.append(_paper_cell(papers.get((method, s, x))))
         lines.append(f"| {method} | " + " | ".join(cells + (extra(seeds) if extra else [])) + " |")
     return lines
+
+
+def _paper_cell(entry: tuple[float | None, float | None] | None) -> str:
+    """'9.3M (16K)', 'N/A' where the paper's runs never reached the goal, '' where the paper has no such row."""
+    if entry is None:
+        return ""
+    steps, failed = entry
+    if steps is None:
+        return "N/A"
+    return f"{steps / 1e6:.1f}M ({failed / 1e3:.1f}K)" if failed is not None else f"{steps / 1e6:.1f}M"
 
 
 def _wall_clock(results: dict) -> list[str]:

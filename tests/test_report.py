@@ -54,6 +54,8 @@ def test_table_from_an_unfinished_run(tmp_path):
     report.write_csv(str(run / "log.csv"), rows, LOG_FIELDS)
     text = report_module().main([str(run), "--goals", "0.99,2", "--out", str(tmp_path / "out")])
     assert "pre-trained No-Accel execution time 50.00" in text
-    cells = {line.split("|")[1].strip(): line.split("|")[2].strip() for line in text.splitlines()
+    cells = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:4]] for line in text.splitlines()
              if line.startswith("| ") and "method" not in line}
-    assert cells == {"noaccel": "N/A [0/1]", "speedaug": "3.2K (4) [1/1]"}
+    # beside each goal, the paper's Table 1 (experiments/lift_dppo.py's paper)
+    assert "| (0.99, ×2) | the paper |" in text
+    assert cells == {"noaccel": ["N/A [0/1]", "3.6M (5.5K)"], "speedaug": ["3.2K (4) [1/1]", "0.7M (1.4K)"]}
