@@ -152,15 +152,17 @@ class _Phase:
     shardings: Any  # of the state
     checkpointer: Checkpointer
 
-    def evaluation_keys(self, iteration: int) -> jax.Array:
-        return jax.vmap(lambda k: jax.random.fold_in(k, 1000 + iteration))(self.keys)
+    def evaluation_keys(self) -> jax.Array:
+        """(S,) one per lane, the same at every evaluation point: execution times before and after fine-tuning
+        are compared on the same initial states (and, with the same seed, across methods)."""
+        return jax.vmap(lambda k: jax.random.fold_in(k, 1000))(self.keys)
 
     def programs(self) -> list[tuple[Any, tuple]]:
         """(jitted function, abstract arguments) of its evaluation and iteration, for ``compile_ahead``: built from
         the state's shape, so that they compile while pre-training makes the state."""
         placed = jax.tree.map(lambda x, s: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=s, weak_type=x.weak_type),
                               jax.eval_shape(self.like), self.shardings)
-        return [(self.evaluate, (placed, self.evaluation_keys(0))), (self.iterate, (placed,))]
+        return [(self.evaluate, (placed, self.evaluation_keys())), (self.iterate, (placed,))]
 
 
 def _phase(ctx: _Context, name: str, lanes: list[tuple[str, int]], keys: jax.Array, policy: PolicySpec,
@@ -299,7 +301,7 @@ def _fine_tune(ctx: _Context, phase: _Phase, pretrained: tuple[Any, dict] | None
         nonlocal clock
         # one jitted call with no progress of its own (on CPU a Square evaluation takes minutes): say so
         bar.set_postfix_str(f"evaluating {args.eval_episodes} rollouts x {len(phase.lanes)}", refresh=True)
-        result = jax.device_get(phase.evaluate(state, phase.evaluation_keys(iteration)))
+        result = jax.device_get(phase.evaluate(state, phase.evaluation_keys()))
         steps, failed, diverged = jax.device_get((state.env_steps, state.failed_episodes, state.diverged_chunks))
         # the wall clock goes into the checkpoint too, so that a run killed and resumed still adds up
         now = time.perf_counter()

@@ -225,6 +225,22 @@ def test_compiling_ahead_changes_no_result(tmp_path, monkeypatch):
     assert timings[True]["compile_wait_s"] >= 0 and "compile_wait_s" not in timings[False]
 
 
+@pytest.mark.slow
+def test_every_evaluation_rolls_out_from_the_same_initial_states(tmp_path, monkeypatch):
+    """With the actor frozen (lr 0), every evaluation point gives the pre-trained point's numbers: the points
+    differ only by what fine-tuning changed, never by the initial states drawn."""
+    monkeypatch.chdir(tmp_path)
+    task = experiment.load("maze")
+    task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=400), iterations=2,
+                               dppo=dataclasses.replace(task.dppo, actor_lr=0.0, num_envs=8, steps_per_iter=4, minibatch_size=64))
+    args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=40, demos=10,
+                          out=str(tmp_path / "frozen"), progress=False)
+    curve = pipeline.run(task, args)["runs"]["noaccel"][0]["curve"]
+    assert 0.0 < curve[0]["success_rate"] < 1.0  # some initial states succeed and some fail: the test can tell
+    assert [(p["success_rate"], p["execution_time"]) for p in curve] == [(curve[0]["success_rate"],
+                                                                          curve[0]["execution_time"])] * 3
+
+
 def test_smoke_size_builds_its_env_from_a_changed_config():
     """--smoke shortens episodes through the env's config, keeping the physics options, and modifies no env."""
     task = experiment.with_physics(experiment.load("square"), timestep=0.005)
