@@ -190,6 +190,20 @@ def test_gae_against_python_loop():
     np.testing.assert_allclose(got_ret, want_ret, rtol=1e-4, atol=1e-4)
 
 
+def test_gae_pays_a_faster_success_more():
+    """The speed incentive: a sparse reward of 1 on success and gamma per chunk make the return of the first
+    chunk gamma^(k-1) for a success in chunk k; without a critic (values 0, lambda 1) the faster episode's is
+    larger, and one that never succeeds within the rollout earns what the critic bootstraps (here 0)."""
+    T, gamma = 8, 0.99
+    rewards, dones = np.zeros((T, 3), np.float32), np.zeros((T, 3), bool)
+    for env, chunk in ((0, 2), (1, 5)):  # successes in the 3rd and the 6th chunk; env 2 never succeeds
+        rewards[chunk, env], dones[chunk, env] = 1.0, True
+    zeros = jnp.zeros((T, 3))
+    _, returns = losses.gae(jnp.asarray(rewards), zeros, jnp.asarray(dones), jnp.zeros((T, 3), bool), jnp.zeros(3),
+                            gamma, 1.0, final_values=zeros)
+    np.testing.assert_allclose(returns[0], [gamma ** 2, gamma ** 5, 0.0], rtol=1e-6)
+
+
 # ---------------------------------------------------------------- DPPO loss
 
 
