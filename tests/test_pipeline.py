@@ -55,7 +55,7 @@ def test_outputs_are_written(tiny_run):
 @pytest.mark.slow
 def test_fine_tuning_makes_the_policy_faster(tiny_run):
     """24 No-Accel iterations take 1 step or more off the pre-trained 28. Measured on an AMD EPYC, 4 seeds
-    (lanes) of this run: 28.3 -> 23.9, 28.1 -> 25.7, 28.3 -> 25.4, 27.9 -> 24.6, none faster after 8 iterations
+    (lanes) of this run: 28.3 -> 24.0, 28.1 -> 25.6, 28.3 -> 25.3, 27.9 -> 24.4, none faster after 8 iterations
     (the critic is still learning). Another CPU's floats take another path through these few updates, as another
     seed does, so the margin is set against the spread over seeds, not one seed's number."""
     _, results = tiny_run
