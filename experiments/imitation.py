@@ -255,6 +255,7 @@ def table(result: dict, point: dict) -> str:
         lines.append(f"{method}: success {mean:.3f} ± {half:.3f} (95 % over {len(rates)} seeds)")
     return "\n".join(lines)
 
+
 if __name__ == "__main__":
     import tyro
 

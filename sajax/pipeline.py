@@ -147,6 +147,7 @@ class _Phase:
     pretrain: Callable[[], tuple[Any, dict]]  # pre-trains the lanes: (their stacked EMA params, timings)
     init: Callable[[Any], Any]  # jitted: pre-trained params -> fine-tuning state
     like: Callable[[], Any]  # a state of the right structure to restore into
+    abstract: Any  # its shapes and dtypes (jax.eval_shape of ``like``)
     iterate: Any  # jitted with the state's shardings and donated: state -> (state, metrics)
     evaluate: Callable  # vmapped, jitted: (state, keys) -> results
     shardings: Any  # of the state
@@ -161,7 +162,7 @@ class _Phase:
         """(jitted function, abstract arguments) of its evaluation and iteration, for ``compile_ahead``: built from
         the state's shape, so that they compile while pre-training makes the state."""
         placed = jax.tree.map(lambda x, s: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=s, weak_type=x.weak_type),
-                              jax.eval_shape(self.like), self.shardings)
+                              self.abstract, self.shardings)
         return [(self.evaluate, (placed, self.evaluation_keys())), (self.iterate, (placed,))]
 
 
@@ -175,8 +176,9 @@ def _phase(ctx: _Context, name: str, lanes: list[tuple[str, int]], keys: jax.Arr
     def like():
         return init(ft_keys, jax.jit(jax.vmap(policy.init))(keys))
 
-    shardings = sharding.finetune_shardings(jax.eval_shape(like), ctx.mesh)
-    return _Phase(name, lanes, keys, pretrain_lanes, lambda params: init(ft_keys, params), like,
+    abstract = jax.eval_shape(like)  # traced once: the shardings and the programs compiled ahead come from it
+    shardings = sharding.finetune_shardings(abstract, ctx.mesh)
+    return _Phase(name, lanes, keys, pretrain_lanes, lambda params: init(ft_keys, params), like, abstract,
                   sharding.lane_program(iterate, shardings, ctx.mesh),
                   evaluate_lanes, shardings, Checkpointer(os.path.join(ctx.checkpoints, name)))
 

@@ -125,7 +125,7 @@ def steps_to_goal_table(runs: dict[str, list[dict]], goals: Sequence[tuple[float
     goal the ``paper``'s (method, success, speed-up, env steps, failed episodes) where it has the goal;
     ``extra`` columns (``extra_names``) from the seed records."""
     papers = {(m, s, x): (steps, failed) for m, s, x, steps, failed in paper}
-    in_paper = [any((s, x) == (ps, px) for _, ps, px, _, _ in paper) for s, x in goals]
+    in_paper = [(s, x) in {(ps, px) for _, ps, px in papers} for s, x in goals]
     names = [name for (s, x), shown in zip(goals, in_paper)
              for name in [f"({s:g}, ×{x:g})"] + (["the paper"] if shown else [])]
     lines = ["| method | " + " | ".join(names + list(extra_names)) + " |", "|---|" + "---|" * (len(names) + len(extra_names))]
