@@ -55,7 +55,7 @@ def load_unfinished(run_dir: str) -> dict:
     for (method, seed), curve in curves.items():
         runs.setdefault(method, []).append(report.seed_record(seed, curve))
     return {"task": config["task"], "runs": runs, "reference_time": float("nan"),
-            "eval_episodes": config["args"]["eval_episodes"], "reference_path_length": None}
+            "eval_episodes": config["eval_episodes"], "reference_path_length": None}
 
 
 def merge(results: list[dict]) -> dict:

@@ -25,29 +25,29 @@ import numpy as np
 import sajax  # noqa: F401  (the CPU XLA flag, before JAX initialises)
 from envs import scripted, square
 from experiments import imitation
-from sajax import data, experiment, pipeline, platform, pretrain, runconfig
+from sajax import data, experiment, pipeline, platform, runconfig
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
 
 STAGES = square.PHASES + ("success",)
 
 
-def pretrained_lanes(run_dir: str, task: experiment.Experiment, env: square.Square, steps: int | None):
-    """The run's (method, seed) lanes, their EMA params (stacked over lanes), the normalisers, the steps done."""
-    config, args = runconfig.saved_run(run_dir)
-    lanes = runconfig.dppo_lanes(args)
-    if any(m == "demospeedup" for m, _ in lanes):
-        raise SystemExit("error: DemoSpeedup lanes are pre-trained on per-frame tempos; leave them out of this tool")
-    demos = runconfig.demos(task, args, env)
-    dataset = data.ChunkDataset.from_demos(demos)
-    cfg = pretrain.PretrainConfig(**config["pretrain"])
-    cfg = dataclasses.replace(cfg, steps=max(steps or cfg.steps, cfg.steps))
-    policy = dataclasses.replace(task.policy, **{k: tuple(v) if isinstance(v, list) else v
-                                                 for k, v in config["policy"].items()})
+def pretrained_lanes(run_dir: str, steps: int | None):
+    """The run's (method, seed) lanes, its env, policy, the lanes' EMA params (stacked over lanes), the
+    normalisers and the pre-training steps done."""
+    config = runconfig.RunConfig.load(run_dir)
+    if config.task != "square":
+        raise InputError(f"{run_dir} is a {config.task} run, not a square one")
+    if "demospeedup" in config.methods:
+        raise InputError("DemoSpeedup lanes are pre-trained on per-frame tempos; leave them out of this tool")
+    config = dataclasses.replace(config, pretrain=dataclasses.replace(
+        config.pretrain, steps=max(steps or config.pretrain.steps, config.pretrain.steps)))
+    env = config.make_env()  # the run's own physics
+    dataset = data.ChunkDataset.from_demos(runconfig.demos(experiment.load("square"), config, env))
     checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints", "pretrain"))
-    state, _ = pipeline.pretrain_dppo_lanes(args, lanes, policy, cfg, dataset, checkpointer)
-    done = checkpointer.latest_step() * cfg.steps_per_call  # an earlier call may have gone beyond cfg.steps
-    return lanes, policy, state.ema_params, dataset.normalisers, done
+    state, _ = pipeline.pretrain_dppo_lanes(config, dataset, checkpointer)
+    done = checkpointer.latest_step() * config.pretrain.steps_per_call  # an earlier call may have gone beyond
+    return config.dppo_lanes, env, config.policy, state.ema_params, dataset.normalisers, done
 
 
 def reached_stages(env: square.Square, nut: np.ndarray, alive: np.ndarray, success: np.ndarray) -> dict[str, float]:
@@ -99,11 +99,7 @@ def main(argv: list[str] | None = None) -> None:
             print_row(f"x{speed:g}", demonstrator_stages(env, speed, args.episodes, jax.random.key(0)))
         return
     try:
-        saved = runconfig.saved_run(args.run)[1]
-        # the run's own physics
-        task = experiment.with_physics(experiment.load("square"), saved.timestep, saved.max_contact_points)
-        env = task.make_env()
-        lanes, policy, params, norms, steps = pretrained_lanes(args.run, task, env, args.pretrain_steps)
+        lanes, env, policy, params, norms, steps = pretrained_lanes(args.run, args.pretrain_steps)
     except InputError as err:  # not a run directory: one line, no traceback
         raise SystemExit(f"error: {err}") from None
     print(f"{args.run}: {steps} pre-training steps, {args.episodes} rollouts per lane\n" + table.format("lane"))

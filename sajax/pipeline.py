@@ -4,9 +4,11 @@ Shapes:
     S   lanes = methods x seeds, all vmapped in one process (each lane has its own tempo range and key)
     N   envs per lane;  E evaluation episodes per lane
 
-Each experiment file supplies an ``Experiment`` (sajax/experiment.py: env, demonstrator, default sizes) and
-the command line an ``Args`` (sajax/runconfig.py); this module is the shared driver. Every phase is one
-jitted program over the S lanes; the host loop only logs, evaluates and writes results between them.
+Each experiment file supplies an ``Experiment`` (sajax/experiment.py: env, demonstrator, default sizes), which
+with the command line resolves into one frozen ``RunConfig`` (sajax/runconfig.py). This module is the shared
+driver: every setting comes from that config, the experiment lends only its code (the demonstrator, the path
+length of a demo). Every phase is one jitted program over the S lanes; the host loop only logs, evaluates and
+writes results between them.
 """
 
 from __future__ import annotations
@@ -29,10 +31,10 @@ from sajax.baselines import speedtuning
 from sajax.baselines.demospeedup import frame_tempos
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
-from sajax.experiment import Experiment, env_settings
+from sajax.experiment import Experiment
 from sajax.io import write_json
 from sajax.policy import PolicySpec
-from sajax.runconfig import Args
+from sajax.runconfig import RunConfig
 
 LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",
               "execution_time", "path_length", "train/success_rate", "train/episode_length", "losses/pg", "losses/v",
@@ -40,48 +42,37 @@ LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "di
               "losses/q", "train/epsilon", "train/mean_tempo", "finetune_s")
 
 
-def run(experiment: Experiment, args: Args, resume: bool = False) -> dict:
-    """Runs every (method, seed) lane of ``args`` and writes the outputs under ``args.out``.
+def run(experiment: Experiment, config: RunConfig, resume: bool = False) -> dict:
+    """Runs every (method, seed) lane of ``config`` and writes the outputs under ``config.out``.
 
-    Checkpoints go to ``args.out/checkpoints``: pre-training every 30 s and after its last call, fine-tuning
-    at every evaluation point. ``resume`` continues from the latest of them (the CLI's ``--resume DIR``).
+    Checkpoints go to ``config.out/checkpoints``: pre-training every 30 s and after its last call, fine-tuning
+    at every evaluation point. ``resume`` continues from the latest of them (the CLI's ``--resume DIR``, whose
+    config is the run's config.json).
     """
     started = time.perf_counter()
-    experiment, args = runconfig.resolve(experiment, args)  # config.json saves what it resolved, which a resume keeps
-    checkpoints = os.path.join(args.out, "checkpoints")
+    checkpoints = os.path.join(config.out, "checkpoints")
     if os.path.isdir(checkpoints) and os.listdir(checkpoints) and not resume:
-        raise InputError(f"{args.out} holds checkpoints of an earlier run: continue it with --resume {args.out} "
+        raise InputError(f"{config.out} holds checkpoints of an earlier run: continue it with --resume {config.out} "
                               "or choose another --out")
-    os.makedirs(args.out, exist_ok=True)
-    pre_cfg = dataclasses.replace(experiment.pretrain, steps=args.pretrain_steps or experiment.pretrain.steps)
-    ft_cfg = dataclasses.replace(experiment.dppo, num_envs=args.num_envs or experiment.dppo.num_envs)
-    ft_cfg.minibatches(experiment.policy.finetuned_steps)  # validates sizes before any work
-    policy = dataclasses.replace(experiment.policy, denoiser=args.denoiser or experiment.policy.denoiser)
-    env = experiment.make_env()
-    if notice := runconfig.gpu_sized_notice(env, args, ft_cfg, policy, runconfig.lane_count(args)):
+    os.makedirs(config.out, exist_ok=True)
+    env = config.make_env()
+    if notice := runconfig.gpu_sized_notice(config, env):
         print(notice, file=sys.stderr, flush=True)
-    config = {"task": experiment.name, "args": dataclasses.asdict(args), "env": env_settings(env),
-              "policy": dataclasses.asdict(policy), "pretrain": dataclasses.asdict(pre_cfg),
-              "dppo": dataclasses.asdict(ft_cfg), "demospeedup": dataclasses.asdict(experiment.demospeedup),
-              "speedtuning": dataclasses.asdict(experiment.speedtuning),
-              "speedtuning_horizon": experiment.speedtuning_horizon, "device": str(jax.devices()[0])}
-    if resume:  # the experiment file, or sajax's defaults, may have changed since the run started
-        runconfig.check_resumable(runconfig.saved_run(args.out)[0], config)
-    write_json(os.path.join(args.out, "config.json"), config)
+    config.save()
     demos_started = time.perf_counter()
-    demos = runconfig.demos(experiment, args, env)
+    demos = runconfig.demos(experiment, config, env)
     timings = {"demos_s": time.perf_counter() - demos_started}
     dataset = data.ChunkDataset.from_demos(demos)
     norms = dataset.normalisers
 
-    mesh = sharding.make_mesh(args.devices, args.seed_shards)
-    ctx = _Context(experiment, args, policy, env, norms, dataset, demos, pre_cfg, checkpoints, mesh)
+    mesh = sharding.make_mesh(config.devices, config.seed_shards)
+    ctx = _Context(config, env, norms, dataset, demos, checkpoints, mesh)
     # the fine-tuning programs of each algorithm: DPPO over its (method, seed) lanes, SpeedTuning over its own
     phases = []
-    if dppo_phase_lanes := runconfig.dppo_lanes(args):
-        phases.append(_dppo_phase(ctx, dppo_phase_lanes, ft_cfg))
-    if "speedtuning" in args.method:
-        phases.append(_speedtuning_phase(ctx, [("speedtuning", s) for s in range(args.seeds)]))
+    if config.dppo_lanes:
+        phases.append(_dppo_phase(ctx, config.dppo_lanes))
+    if "speedtuning" in config.methods:
+        phases.append(_speedtuning_phase(ctx, [("speedtuning", s) for s in range(config.seeds)]))
     fresh = [phase for phase in phases if phase.checkpointer.latest_step() is None]  # the rest resume
     # their evaluation and first iteration compile while pre-training runs, where that is faster
     compiling = compile_ahead([program for phase in fresh for program in phase.programs()]) if compiles_ahead() else []
@@ -103,35 +94,32 @@ def run(experiment: Experiment, args: Args, resume: bool = False) -> dict:
         timings.update({f"{phase.name}/{k}": v for k, v in phase_timings.items()})
 
     timings["total_s"] = time.perf_counter() - started  # this call's: a resumed run's starts at its resume
-    runs = {m: [] for m in args.method}
+    runs = {m: [] for m in config.methods}
     reference = _reference_time(lanes, curves)
     for (method, seed), curve in zip(lanes, curves):
-        goals = [evaluate.steps_to_goal(curve, s, x, reference) for s, x in experiment.goals]
+        goals = [evaluate.steps_to_goal(curve, s, x, reference) for s, x in config.goals]
         runs[method].append(report.seed_record(seed, curve, goals=goals))
-    results = {"task": experiment.name, "methods": list(args.method), "seeds": args.seeds, "eval_episodes": args.eval_episodes,
-               "reference_time": reference, "goals": [list(g) for g in experiment.goals], "runs": runs,
-               "paper": [list(entry) for entry in experiment.paper],
+    results = {"task": config.task, "methods": list(config.methods), "seeds": config.seeds,
+               "eval_episodes": config.eval_episodes, "reference_time": reference,
+               "goals": [list(g) for g in config.goals], "runs": runs, "paper": [list(entry) for entry in config.paper],
                "demospeedup": timings.get("dppo/demospeedup", {}),
                "reference_path_length": (float(np.mean([experiment.demo_path_length(d) for d in demos]))
                                          if experiment.demo_path_length else None),
                "timings": {k: v for k, v in timings.items() if k.endswith("_s")}, "device": str(jax.devices()[0])}
-    write_json(os.path.join(args.out, "results.json"), results)
-    report.plot_curves(os.path.join(args.out, "curves.png"), {m: [r["curve"] for r in runs[m]] for m in runs},
-                       experiment.name)
-    report.write_summary(os.path.join(args.out, "summary.md"), results, experiment.goals)
+    write_json(os.path.join(config.out, "results.json"), results)
+    report.plot_curves(os.path.join(config.out, "curves.png"), {m: [r["curve"] for r in runs[m]] for m in runs},
+                       config.task)
+    report.write_summary(os.path.join(config.out, "summary.md"), results, config.goals)
     return results
 
 
 @dataclasses.dataclass(frozen=True)
 class _Context:
-    experiment: Experiment
-    args: Args
-    policy: PolicySpec
+    config: RunConfig
     env: Env
     norms: data.Normalisers
     dataset: data.ChunkDataset
     demos: list
-    pre_cfg: pretrain.PretrainConfig
     checkpoints: str
     mesh: Any
 
@@ -193,41 +181,43 @@ def dppo_lane_keys(lanes: list[tuple[str, int]]) -> jax.Array:
     return _lane_keys(lanes, 0)
 
 
-def pretrain_dppo_lanes(args: Args, lanes: list[tuple[str, int]], policy: PolicySpec, cfg: pretrain.PretrainConfig,
-                        dataset: data.ChunkDataset, checkpointer: Checkpointer, row_tempo: np.ndarray | None = None,
-                        mesh: Any = None) -> tuple[pretrain.PretrainState, dict]:
+def pretrain_dppo_lanes(config: RunConfig, dataset: data.ChunkDataset, checkpointer: Checkpointer,
+                        row_tempo: np.ndarray | None = None, mesh: Any = None) -> tuple[pretrain.PretrainState, dict]:
     """Pre-trains the DPPO phase's lanes side by side (each method's tempo range, each seed's key), or continues
     the pre-training in ``checkpointer``; returns ``pretrain.pretrain``'s (state, log)."""
-    tempos = np.asarray([pretrain.tempo_range(m, args.vmax, args.v) for m, _ in lanes], np.float32)
-    return pretrain.pretrain(cfg, policy, dataset, dppo_lane_keys(lanes), jnp.asarray(tempos[:, 0]),
+    lanes = config.dppo_lanes
+    tempos = np.asarray([pretrain.tempo_range(m, config.vmax, config.v) for m, _ in lanes], np.float32)
+    return pretrain.pretrain(config.pretrain, config.policy, dataset, dppo_lane_keys(lanes), jnp.asarray(tempos[:, 0]),
                              jnp.asarray(tempos[:, 1]), row_tempo=None if row_tempo is None else jnp.asarray(row_tempo),
-                             progress=args.progress, checkpointer=checkpointer, mesh=mesh)
+                             progress=config.progress, checkpointer=checkpointer, mesh=mesh)
 
 
-def _dppo_phase(ctx: _Context, lanes: list[tuple[str, int]], ft_cfg: dppo.DPPOConfig) -> _Phase:
-    sharding.check_divisible(ctx.mesh, len(lanes), ft_cfg.num_envs)
+def _dppo_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
+    config = ctx.config
+    sharding.check_divisible(ctx.mesh, len(lanes), config.dppo.num_envs)
     keys = dppo_lane_keys(lanes)
-    init, iterate = dppo.make_finetune(ft_cfg, ctx.policy, ctx.env, ctx.norms)
+    init, iterate = dppo.make_finetune(config.dppo, config.policy, ctx.env, ctx.norms)
 
     def pretrain_lanes():
         timings = {}
         row_tempo, timings["demospeedup"] = _demospeedup_tempos(ctx, lanes, keys)
         begin = time.perf_counter()
         pre, timings["pretrain_log"] = pretrain_dppo_lanes(
-            ctx.args, lanes, ctx.policy, ctx.pre_cfg, ctx.dataset,
-            Checkpointer(os.path.join(ctx.checkpoints, "pretrain")), row_tempo=row_tempo, mesh=ctx.mesh)
+            config, ctx.dataset, Checkpointer(os.path.join(ctx.checkpoints, "pretrain")), row_tempo=row_tempo,
+            mesh=ctx.mesh)
         timings["pretrain_s"] = time.perf_counter() - begin
         return pre.ema_params, timings
 
     evaluate_lanes = jax.jit(jax.vmap(lambda state, key: evaluate.evaluate(
-        ctx.policy, ctx.env, ctx.norms, state.frozen, state.params["actor"], key, ctx.args.eval_episodes)))
-    return _phase(ctx, "dppo", lanes, keys, ctx.policy, pretrain_lanes, init, iterate, evaluate_lanes)
+        config.policy, ctx.env, ctx.norms, state.frozen, state.params["actor"], key, config.eval_episodes)))
+    return _phase(ctx, "dppo", lanes, keys, config.policy, pretrain_lanes, init, iterate, evaluate_lanes)
 
 
 def _speedtuning_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
     """A No-Accel policy with SpeedTuning's longer prediction horizon, frozen, and a tempo DQN per lane."""
-    policy = dataclasses.replace(ctx.policy, horizon=ctx.experiment.speedtuning_horizon)
-    cfg = ctx.experiment.speedtuning
+    config = ctx.config
+    policy = dataclasses.replace(config.policy, horizon=config.speedtuning_horizon)
+    cfg = config.speedtuning
     sharding.check_divisible(ctx.mesh, len(lanes), cfg.num_envs)
     keys = _lane_keys(lanes, 4)
     init, iterate, greedy_tempo = speedtuning.make_speedtuning(cfg, policy, ctx.env, ctx.norms)
@@ -235,13 +225,13 @@ def _speedtuning_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
     def pretrain_lanes():
         begin = time.perf_counter()
         ones = jnp.ones(len(lanes))
-        pre, log = pretrain.pretrain(ctx.pre_cfg, policy, ctx.dataset, keys, ones, ones, progress=ctx.args.progress,
+        pre, log = pretrain.pretrain(config.pretrain, policy, ctx.dataset, keys, ones, ones, progress=config.progress,
                                      checkpointer=Checkpointer(os.path.join(ctx.checkpoints, "speedtuning_pretrain")),
                                      mesh=ctx.mesh)
         return pre.ema_params, {"pretrain_log": log, "pretrain_s": time.perf_counter() - begin}
 
     evaluate_lanes = jax.jit(jax.vmap(lambda state, key: evaluate.evaluate(
-        policy, ctx.env, ctx.norms, state.policy_params, state.policy_params, key, ctx.args.eval_episodes,
+        policy, ctx.env, ctx.norms, state.policy_params, state.policy_params, key, config.eval_episodes,
         tempo_fn=greedy_tempo(state.params))))
     return _phase(ctx, "speedtuning", lanes, keys, policy, pretrain_lanes, init, iterate, evaluate_lanes)
 
@@ -277,7 +267,7 @@ def _fine_tune(ctx: _Context, phase: _Phase, pretrained: tuple[Any, dict] | None
     latest checkpoint (``pretrained`` None), iterate, evaluate and checkpoint; returns (curves, timings)."""
     from tqdm.auto import tqdm
 
-    args, checkpointer = ctx.args, phase.checkpointer
+    config, checkpointer = ctx.config, phase.checkpointer
     curves: list[list[dict]] = [[] for _ in phase.lanes]
     rows: list[dict] = []
     fresh = pretrained is not None
@@ -291,10 +281,10 @@ def _fine_tune(ctx: _Context, phase: _Phase, pretrained: tuple[Any, dict] | None
                                                          jax.tree.leaves(ctx.norms))):
             raise data.DemoFileError("the demo file changed since this run started (its normalisers differ); "
                                      "restore the original file to resume")
-    log_path = os.path.join(args.out, f"log_{phase.name}.csv" if phase.name != "dppo" else "log.csv")
+    log_path = os.path.join(config.out, f"log_{phase.name}.csv" if phase.name != "dppo" else "log.csv")
 
-    bar = tqdm(range(first, args.iterations + 1), desc=f"{phase.name} x{len(phase.lanes)}", disable=not args.progress,
-               initial=first - 1, total=args.iterations)
+    bar = tqdm(range(first, config.iterations + 1), desc=f"{phase.name} x{len(phase.lanes)}",
+               disable=not config.progress, initial=first - 1, total=config.iterations)
     methods = sorted({m for m, _ in phase.lanes})
 
     clock = time.perf_counter()
@@ -302,7 +292,7 @@ def _fine_tune(ctx: _Context, phase: _Phase, pretrained: tuple[Any, dict] | None
     def record(iteration: int, metrics: dict | None):
         nonlocal clock
         # one jitted call with no progress of its own (on CPU a Square evaluation takes minutes): say so
-        bar.set_postfix_str(f"evaluating {args.eval_episodes} rollouts x {len(phase.lanes)}", refresh=True)
+        bar.set_postfix_str(f"evaluating {config.eval_episodes} rollouts x {len(phase.lanes)}", refresh=True)
         result = jax.device_get(phase.evaluate(state, phase.evaluation_keys()))
         steps, failed, diverged = jax.device_get((state.env_steps, state.failed_episodes, state.diverged_chunks))
         # the wall clock goes into the checkpoint too, so that a run killed and resumed still adds up
@@ -331,7 +321,7 @@ def _fine_tune(ctx: _Context, phase: _Phase, pretrained: tuple[Any, dict] | None
         state, metrics = phase.iterate(state)
         # wait for it, so that the bar counts finished iterations rather than dispatched ones
         jax.block_until_ready(metrics)
-        if iteration % args.eval_every == 0 or iteration == args.iterations:
+        if iteration % config.eval_every == 0 or iteration == config.iterations:
             record(iteration, jax.device_get(metrics))
     checkpointer.close()
     return curves, timings
@@ -342,14 +332,14 @@ def _demospeedup_tempos(ctx: _Context, lanes: list[tuple[str, int]], keys: jax.A
 
     The proxy of each DemoSpeedup seed is a No-Accel policy pre-trained first (vmapped over those seeds).
     """
-    experiment, policy, dataset = ctx.experiment, ctx.policy, ctx.dataset
+    config, policy, dataset = ctx.config, ctx.config.policy, ctx.dataset
     row_tempo = np.ones((len(lanes), dataset.size), np.float32)
     seeds = sorted({s for m, s in lanes if m == "demospeedup"})
     if not seeds:
         return row_tempo, {}
     proxy_keys = _lane_keys([("proxy", s) for s in seeds], 2)
     ones = jnp.ones(len(seeds))
-    proxy, _ = pretrain.pretrain(ctx.pre_cfg, policy, dataset, proxy_keys, ones, ones, progress=ctx.args.progress,
+    proxy, _ = pretrain.pretrain(config.pretrain, policy, dataset, proxy_keys, ones, ones, progress=config.progress,
                                  checkpointer=Checkpointer(os.path.join(ctx.checkpoints, "proxy")))
     lengths = [len(d["actions"]) for d in ctx.demos]
     stats = {}
@@ -358,8 +348,8 @@ def _demospeedup_tempos(ctx: _Context, lanes: list[tuple[str, int]], keys: jax.A
             index = seeds.index(seed)
             params = jax.tree.map(lambda x, index=index: x[index], proxy.ema_params)
             row_tempo[i], entropy = frame_tempos(policy, params, dataset, lengths, jax.random.fold_in(keys[i], 3),
-                                                 experiment.demospeedup)
-            stats[str(seed)] = {"precise_fraction": float(np.mean(row_tempo[i] == experiment.demospeedup.v_low)),
+                                                 config.demospeedup)
+            stats[str(seed)] = {"precise_fraction": float(np.mean(row_tempo[i] == config.demospeedup.v_low)),
                                 "entropy_mean": float(entropy.mean()), "entropy_min": float(entropy.min()),
                                 "entropy_max": float(entropy.max())}
     return row_tempo, stats

@@ -1,10 +1,12 @@
-"""A run's configuration: the command-line ``Args`` shared by every experiment file, resolved against the
-experiment (``resolve``: physics, --impl auto, --smoke sizes, the loop lengths), and read back from a run
-directory's config.json for ``--resume``."""
+"""A run's configuration. The command line parses into ``Args`` (shared by every experiment file); ``resolve``
+turns it and the experiment into one frozen ``RunConfig`` (physics, --impl auto, --smoke sizes, loop lengths,
+the demo file), the only configuration below the CLI. config.json holds a ``RunConfig`` whole, so that a run
+directory describes its run and ``--resume`` continues it from that file alone (``RunConfig.load``)."""
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import os
 from typing import Any, Literal
@@ -12,9 +14,11 @@ from typing import Any, Literal
 import jax
 
 from envs.core import Env
-from sajax import dppo
+from sajax import dppo, io, pretrain
+from sajax.baselines.demospeedup import DemoSpeedupConfig
+from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.errors import InputError
-from sajax.experiment import Experiment, default_demo_file, has_robot, load_or_make_demos, smoke_sized, with_physics
+from sajax.experiment import Experiment, default_demo_file, has_robot, make_demo_file, read_demos, smoke_sized, with_physics
 from sajax.policy import PolicySpec
 
 Method = Literal["speedaug", "noaccel", "accel", "demospeedup", "speedtuning"]
@@ -40,7 +44,7 @@ class Args:
     iterations: int | None = None
     """DPPO iterations (the experiment's if unset: enough env steps for the paper's No-Accel to reach the task's goal)"""
     eval_every: int | None = None
-    """iterations between evaluations (10 if unset; a resumed run keeps its own)"""
+    """iterations between evaluations (10 if unset)"""
     eval_episodes: int = 400
     """rollouts per evaluation"""
     pretrain_steps: int | None = None
@@ -74,8 +78,8 @@ class Args:
     """a CPU-sized run that checks the pipeline end to end: tiny MLP, 100 pre-training steps, 4 envs, 40-step
     episodes, 4 demos, 2 iterations, 4 rollouts per evaluation (overrides those flags)"""
     resume: str | None = None
-    """continue the run in this directory from its latest checkpoint, with its saved settings
-    (only --iterations, --eval-every and --no-progress may change)"""
+    """continue the run in this directory from its latest checkpoint, with the settings in its config.json
+    (only --iterations, --eval-every and --no-progress may be given beside it)"""
     demos_only: bool = False
     """make the demo file this run would read (if missing) and stop: e.g. on a CPU, to carry it to a GPU host"""
 
@@ -94,35 +98,184 @@ class Args:
                 raise InputError(message)
 
 
+def _path(kind: type) -> str:
+    return f"{kind.__module__}.{kind.__qualname__}"
+
+
+def _imported(path: str) -> Any:
+    module, _, name = path.rpartition(".")
+    return getattr(importlib.import_module(module), name)
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvSpec:
+    """An env as data: its class and its config dataclass, which is all an env is made of (``make``)."""
+
+    cls: str  # import path, e.g. "envs.square.Square"
+    config: Any  # e.g. an envs.square.SquareConfig
+
+    @classmethod
+    def of(cls, env: Env) -> "EnvSpec":
+        if not dataclasses.is_dataclass(getattr(env, "cfg", None)):
+            raise InputError(f"{type(env).__name__} has no config dataclass (.cfg): a run's env must be made of one")
+        return cls(_path(type(env)), env.cfg)
+
+    def make(self) -> Env:
+        return _imported(self.cls)(self.config)
+
+    def to_json(self) -> dict:
+        return {"class": self.cls, "config_class": _path(type(self.config)), "config": io.to_json(self.config)}
+
+    @classmethod
+    def from_json(cls, value: dict) -> "EnvSpec":
+        return cls(value["class"], io.from_json(_imported(value["config_class"]), value["config"]))
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """Everything one run does, resolved: the env (physics and sizes applied), every phase's settings, the
+    lanes, the loop lengths, the demos it reads and where it writes. Made by ``resolve`` and read back from a
+    run directory by ``load``; the pipeline reads nothing else (the experiment only lends its code: the
+    demonstrator, the path-length reference)."""
+
+    task: str
+    env: EnvSpec
+    policy: PolicySpec
+    pretrain: pretrain.PretrainConfig
+    dppo: dppo.DPPOConfig
+    demospeedup: DemoSpeedupConfig
+    speedtuning: SpeedTuningConfig
+    speedtuning_horizon: int
+    methods: tuple[str, ...]
+    seeds: int
+    vmax: float
+    v: float
+    iterations: int
+    eval_every: int
+    eval_episodes: int
+    demo_file: str  # the demos it reads: robomimic-layout HDF5
+    num_demos: int | None  # how many to make where demo_file is missing (None: a given file, which must exist)
+    goals: tuple[tuple[float, float], ...]  # (success, speed-up) goals of the steps-to-goal table
+    paper: tuple[tuple[str, float, float, float | None, float | None], ...]  # the paper's Table 1 rows
+    out: str
+    progress: bool = True
+    devices: int | None = None
+    seed_shards: int = 1
+    smoke: bool = False
+
+    def make_env(self) -> Env:
+        return self.env.make()
+
+    @property
+    def dppo_lanes(self) -> list[tuple[str, int]]:
+        """The (method, seed) lanes of the DPPO phase, in the order they are vmapped (SpeedTuning runs apart)."""
+        return [(m, s) for m in self.methods if m != "speedtuning" for s in range(self.seeds)]
+
+    @property
+    def lane_count(self) -> int:
+        """Every lane of the run: the DPPO phase's and SpeedTuning's."""
+        return len(self.dppo_lanes) + ("speedtuning" in self.methods) * self.seeds
+
+    def save(self) -> None:
+        """Writes config.json into ``out``, with the device it runs on (for the reader; not read back)."""
+        io.write_json(os.path.join(self.out, "config.json"), {**io.to_json(self), "device": str(jax.devices()[0])})
+
+    @classmethod
+    def load(cls, run_dir: str) -> "RunConfig":
+        """The run of ``run_dir``, as its config.json holds it (``out`` is that directory, wherever it moved)."""
+        path = os.path.join(run_dir, "config.json")
+        if not os.path.exists(path):
+            raise InputError(f"{run_dir}: no config.json there (not a sajax run directory)")
+        try:
+            with open(path) as f:
+                saved = json.load(f)
+            saved.pop("device", None)
+            config = io.from_json(cls, saved)
+        except (ValueError, KeyError, TypeError, AttributeError, ImportError) as err:
+            raise InputError(f"{path}: not the config of a run of this sajax version ({err!r})") from None
+        return dataclasses.replace(config, out=run_dir)
+
+
+def resolve(experiment: Experiment, args: Args) -> RunConfig:
+    """The run of ``experiment`` under ``args``: its physics (``--timestep``, ``--max-contact-points``, ``--impl``,
+    auto resolved), the CPU sizes of ``--smoke``, the experiment's sizes where a flag is unset, the loop lengths
+    and the demo file it reads."""
+    args.validate()
+    if args.impl == "auto":
+        args = dataclasses.replace(args, impl=resolved_impl(experiment, args))
+    experiment = with_physics(experiment, args.timestep, args.max_contact_points, args.impl,
+                              most_envs_per_call(experiment, args))
+    if args.smoke:
+        # the sizes come from smoke_sized(experiment): unset the flags that would override them
+        experiment = smoke_sized(experiment)
+        args = dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4, demos=None, pretrain_steps=None,
+                                   num_envs=None, denoiser=None)
+    env = experiment.make_env()
+    config = RunConfig(
+        task=experiment.name, env=EnvSpec.of(env),
+        policy=dataclasses.replace(experiment.policy, denoiser=args.denoiser or experiment.policy.denoiser),
+        pretrain=dataclasses.replace(experiment.pretrain, steps=args.pretrain_steps or experiment.pretrain.steps),
+        dppo=dataclasses.replace(experiment.dppo, num_envs=args.num_envs or experiment.dppo.num_envs),
+        demospeedup=experiment.demospeedup, speedtuning=experiment.speedtuning,
+        speedtuning_horizon=experiment.speedtuning_horizon, methods=tuple(args.method), seeds=args.seeds,
+        vmax=args.vmax, v=args.v, iterations=args.iterations or experiment.iterations,
+        eval_every=args.eval_every or EVAL_EVERY, eval_episodes=args.eval_episodes,
+        demo_file=args.demo_file or default_demo_file(experiment, env, args.smoke),
+        num_demos=None if args.demo_file else args.demos or experiment.num_demos,
+        goals=experiment.goals, paper=experiment.paper, out=args.out, progress=args.progress, devices=args.devices,
+        seed_shards=args.seed_shards, smoke=args.smoke)
+    config.dppo.minibatches(config.policy.finetuned_steps)  # sizes that cannot run: said before any work
+    return config
+
+
+# the flags a resumed run may be given: its loop lengths and progress bars (the rest come from config.json)
+RESUME_FLAGS = ("resume", "iterations", "eval_every", "progress")
+
+
+def resumed(args: Args) -> RunConfig:
+    """The run in ``args.resume`` as its config.json holds it, with ``args``' loop lengths where given; other
+    flags beside --resume are refused rather than silently ignored."""
+    given = [f.name for f in dataclasses.fields(Args)
+             if f.name not in RESUME_FLAGS and getattr(args, f.name) != f.default]
+    if given:
+        flags = ", ".join("--" + name.replace("_", "-") for name in given)
+        raise InputError(f"--resume continues a run with its saved settings; {flags} cannot change (only "
+                         "--iterations, --eval-every and --no-progress may be given)")
+    config = RunConfig.load(args.resume)
+    return dataclasses.replace(config, iterations=args.iterations or config.iterations,
+                               eval_every=args.eval_every or config.eval_every,
+                               progress=config.progress and args.progress)
+
+
+def demos(experiment: Experiment, config: RunConfig, env: Env) -> list:
+    """The run's demos: ``config.demo_file``, made in ``env`` by the experiment's demonstrator where it is the
+    default file and missing."""
+    if config.num_demos is not None and not os.path.exists(config.demo_file):
+        make_demo_file(experiment, env, config.demo_file, config.num_demos)
+    return read_demos(experiment, env, config.demo_file)
+
+
 def most_envs_per_call(experiment: Experiment, args: Args) -> int:
     """An upper bound on the envs one vmapped call steps (MuJoCo Warp allocates contact slots for all of them
     at once): every lane's training envs or evaluation rollouts, or the demonstrator's batch."""
+    lanes = args.seeds * len(args.method)  # SpeedTuning's lanes too
     training = max(args.num_envs or experiment.dppo.num_envs, args.eval_episodes)
-    return max(lane_count(args) * training, 2 * (args.demos or experiment.num_demos))
-
-
-def lane_count(args: Args) -> int:
-    """Every lane of the run: the DPPO phase's and SpeedTuning's."""
-    return len(dppo_lanes(args)) + ("speedtuning" in args.method) * args.seeds
-
-
-def dppo_lanes(args: Args) -> list[tuple[str, int]]:
-    """The (method, seed) lanes of the DPPO phase, in the order they are vmapped (SpeedTuning runs apart)."""
-    return [(m, s) for m in args.method if m != "speedtuning" for s in range(args.seeds)]
+    return max(lanes * training, 2 * (args.demos or experiment.num_demos))
 
 
 CPU_SIZED_ENV_STEPS = 1_000_000  # robot env steps a CPU run may take before the run says it is sized for a GPU
 
 
-def gpu_sized_notice(env: Env, args: Args, ft_cfg: dppo.DPPOConfig, policy: PolicySpec, lanes: int) -> str | None:
+def gpu_sized_notice(config: RunConfig, env: Env) -> str | None:
     """What a robot run sized for a GPU says at once when it starts on a CPU (None where it fits a CPU): on two
     CPU cores the robot scenes step a few hundred control steps per second, on a GPU hundreds of thousands."""
-    if jax.default_backend() != "cpu" or args.smoke or not has_robot(env):
+    if jax.default_backend() != "cpu" or config.smoke or not has_robot(env):
         return None
-    env_steps = lanes * args.iterations * ft_cfg.num_envs * ft_cfg.steps_per_iter * policy.exec_horizon
+    lanes, ft = config.lane_count, config.dppo
+    env_steps = lanes * config.iterations * ft.num_envs * ft.steps_per_iter * config.policy.exec_horizon
     if env_steps < CPU_SIZED_ENV_STEPS:
         return None
-    return (f"note: this run is sized for a GPU ({lanes} lanes x {ft_cfg.num_envs} envs x {args.iterations} "
+    return (f"note: this run is sized for a GPU ({lanes} lanes x {ft.num_envs} envs x {config.iterations} "
             f"iterations, {env_steps / 1e6:.0f}M env steps): on this CPU it would take days, on one H100 / H200 "
             f"minutes to an hour (the 4-seed Square run: 18 min, docs/PERFORMANCE.md). --smoke runs the same "
             f"pipeline at a CPU size in minutes.")
@@ -140,76 +293,3 @@ def resolved_impl(experiment: Experiment, args: Args) -> str:
 
 def on_nvidia_gpu() -> bool:
     return jax.default_backend() == "gpu" and "nvidia" in jax.devices()[0].device_kind.lower()
-
-
-def resolve(experiment: Experiment, args: Args) -> tuple[Experiment, Args]:
-    """``experiment`` with ``args``' physics, both at the CPU sizes of ``--smoke`` where it is set, and ``args``
-    with what its defaults resolve to (``--impl auto``, the loop lengths), so that config.json records them and
-    a resumed run keeps them."""
-    args.validate()
-    if args.impl == "auto":
-        args = dataclasses.replace(args, impl=resolved_impl(experiment, args))
-    experiment = with_physics(experiment, args.timestep, args.max_contact_points, args.impl,
-                              most_envs_per_call(experiment, args))
-    if args.smoke:
-        # the sizes come from smoke_sized(experiment): unset the flags that would override them
-        experiment = smoke_sized(experiment)
-        args = dataclasses.replace(args, iterations=2, eval_every=1, eval_episodes=4, demos=None, pretrain_steps=None,
-                                   num_envs=None, denoiser=None)
-    if args.iterations is None or args.eval_every is None:
-        args = dataclasses.replace(args, iterations=experiment.iterations if args.iterations is None else args.iterations,
-                                   eval_every=EVAL_EVERY if args.eval_every is None else args.eval_every)
-    return experiment, args
-
-
-def saved_run(run_dir: str) -> tuple[dict, Args]:
-    """A run directory's config.json (every resolved setting) and the ``Args`` the run was started with."""
-    path = os.path.join(run_dir, "config.json")
-    if not os.path.exists(path):
-        raise InputError(f"{run_dir}: no config.json there (not a sajax run directory)")
-    with open(path) as f:
-        config = json.load(f)
-    return config, Args(**{**config["args"], "method": tuple(config["args"]["method"])})  # JSON made it a list
-
-
-# what a resumed run may change: the loop lengths, its progress bars, where its directory is, the device
-RESUME_MAY_CHANGE = ("args.iterations", "args.eval_every", "args.progress", "args.resume", "args.out", "device")
-
-
-def check_resumable(saved: dict, config: dict) -> None:
-    """Raises InputError where ``config`` (the resumed run's) differs from the ``saved`` config.json in anything
-    but RESUME_MAY_CHANGE: a changed experiment file (scene, physics, policy, sizes) would otherwise continue the
-    checkpoints under other settings. Keys an older config.json lacks are not compared."""
-
-    def differences(a: Any, b: Any, path: str) -> list[str]:
-        if path in RESUME_MAY_CHANGE:
-            return []
-        if isinstance(a, dict) and isinstance(b, dict):
-            return [d for k in a.keys() & b.keys() for d in differences(a[k], b[k], f"{path}.{k}".lstrip("."))]
-        return [] if json.dumps(a) == json.dumps(b) else [path]
-
-    changed = differences(saved, json.loads(json.dumps(config)), "")
-    if changed:
-        raise InputError(f"the run's settings changed since it started ({', '.join(sorted(changed))}): resume "
-                         "it with the experiment file and sajax version that started it, or start a new run")
-
-
-def resumed_args(args: Args) -> Args:
-    """The saved ``Args`` of the run in ``args.resume``, with the loop lengths and progress of ``args`` where
-    given (--iterations, --eval-every; the saved run's otherwise)."""
-    saved = saved_run(args.resume)[1]
-    def given_or_saved(name: str):
-        return getattr(saved if getattr(args, name) is None else args, name)
-
-    return dataclasses.replace(saved, out=args.resume, resume=None, iterations=given_or_saved("iterations"),
-                               eval_every=given_or_saved("eval_every"), progress=args.progress)
-
-
-def demo_file(experiment: Experiment, args: Args, env: Env) -> str:
-    """The demo file a run reads: ``--demo-file``, else the experiment's default for ``env``."""
-    return args.demo_file or default_demo_file(experiment, env, args.smoke)
-
-
-def demos(experiment: Experiment, args: Args, env: Env) -> list:
-    """The run's demos (``demo_file``), made in ``env`` where the default file is missing."""
-    return load_or_make_demos(experiment, env, args.demo_file, args.demos, args.smoke)

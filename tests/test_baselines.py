@@ -96,7 +96,7 @@ def test_all_baselines_run_through_the_pipeline(tmp_path, monkeypatch):
                                                   capacity=512, hidden=(32,), bins=11))
     args = runconfig.Args(method=("noaccel", "demospeedup", "speedtuning"), seeds=1, iterations=2, eval_every=1,
                          eval_episodes=8, demos=4, out=str(tmp_path / "out"), progress=False)
-    results = pipeline.run(task, args)
+    results = pipeline.run(task, runconfig.resolve(task, args))
     assert set(results["runs"]) == {"noaccel", "demospeedup", "speedtuning"}
     assert 0.0 <= results["demospeedup"]["0"]["precise_fraction"] <= 1.0
     for method in results["runs"]:

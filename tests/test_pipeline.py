@@ -12,6 +12,7 @@ import sajax  # noqa: F401
 from envs import maze
 from sajax import cli, data, experiment, pipeline, runconfig
 from sajax.errors import InputError
+from sajax.experiment import env_settings
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +30,7 @@ def tiny_run(tmp_path_factory):
         task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=1500), iterations=24)
         args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=12, eval_episodes=100, demos=40,
                              out=str(root / "out"), progress=False)
-        results = pipeline.run(task, args)
+        results = pipeline.run(task, runconfig.resolve(task, args))
     finally:
         os.chdir(cwd)
     return root, results
@@ -44,7 +45,7 @@ def test_outputs_are_written(tiny_run):
     assert list((root / "runs" / "demos").glob("maze_*.hdf5"))
     curve = results["runs"]["noaccel"][0]["curve"]
     assert [p["iteration"] for p in curve] == [0, 12, 24]
-    assert json.load(open(root / "out" / "config.json"))["args"]["iterations"] == 24
+    assert json.load(open(root / "out" / "config.json"))["iterations"] == 24
     assert curve[-1]["env_steps"] > curve[1]["env_steps"] > 0
     timings = results["timings"]
     assert timings["dppo/pretrain_s"] > 0 and timings["dppo/finetune_s"] > 0 and timings["demos_s"] > 0
@@ -117,13 +118,13 @@ def test_physics_options_change_the_env_and_its_demos(tmp_path, monkeypatch):
         return [{"obs": np.zeros((5, env.observation_size), np.float32),
                  "actions": np.zeros((5, env.action_size), np.float32)} for _ in range(num)]
 
-    args = runconfig.Args(timestep=0.005, max_contact_points=16, demos=2)
-    task = dataclasses.replace(experiment.with_physics(lift_task, args.timestep, args.max_contact_points),
-                               make_demos=fake_demos)
+    task = dataclasses.replace(lift_task, make_demos=fake_demos)
     monkeypatch.chdir(tmp_path)
-    env = task.make_env()
-    assert len(runconfig.demos(task, args, env)) == 2 and seen == [env]  # made in the run's env
-    made = experiment.default_demo_file(task, env)
+    config = runconfig.resolve(task, runconfig.Args(timestep=0.005, max_contact_points=16, demos=2))
+    env = config.make_env()
+    assert len(runconfig.demos(task, config, env)) == 2 and seen == [env]  # made in the run's env
+    made = config.demo_file
+    assert made == experiment.default_demo_file(task, env)
     assert os.path.exists(made) and made.startswith(os.path.join("runs", "demos", "lift_"))
     assert data.load_demos(made) and json.loads(h5py.File(made)["data"].attrs["env_args"])["fingerprint"] in made
     default_env = lift_task.make_env()
@@ -143,13 +144,13 @@ def test_a_gpu_sized_robot_run_says_so_at_once_on_a_cpu():
     """The user's `python experiments/lift_dppo.py` on a CPU: the run says it is sized for a GPU and points to
     --smoke; a --smoke run and the maze, CPU-sized, say nothing."""
     lift, maze = experiment.load("lift"), experiment.load("maze")
-    args = runconfig.Args(iterations=lift.iterations)
-    notice = runconfig.gpu_sized_notice(lift.make_env(), args, lift.dppo, lift.policy, runconfig.lane_count(args))
-    assert "sized for a GPU (6 lanes x 1024 envs x 120 iterations" in notice and "--smoke" in notice
-    smoke = dataclasses.replace(args, smoke=True)
-    assert runconfig.gpu_sized_notice(lift.make_env(), smoke, lift.dppo, lift.policy, 6) is None
-    assert runconfig.gpu_sized_notice(maze.make_env(), dataclasses.replace(args, iterations=maze.iterations), maze.dppo,
-                                     maze.policy, 6) is None
+
+    def notice(task, **flags):
+        config = runconfig.resolve(task, runconfig.Args(**flags))
+        return runconfig.gpu_sized_notice(config, config.make_env())
+
+    assert "sized for a GPU (6 lanes x 1024 envs x 120 iterations" in notice(lift) and "--smoke" in notice(lift)
+    assert notice(lift, smoke=True) is None and notice(maze) is None
 
 
 def test_auto_impl_is_warp_on_an_nvidia_gpu_for_robots_only(monkeypatch):
@@ -218,7 +219,7 @@ def test_compiling_ahead_changes_no_result(tmp_path, monkeypatch):
         monkeypatch.setattr(pipeline, "compiles_ahead", lambda ahead=ahead: ahead)
         args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=20, demos=10,
                              out=str(tmp_path / f"ahead_{ahead}"), progress=False)
-        results = pipeline.run(task, args)
+        results = pipeline.run(task, runconfig.resolve(task, args))
         runs[ahead], timings[ahead] = results["runs"], results["timings"]
     np.testing.assert_equal(runs[True], runs[False])  # NaN as NaN: an evaluation without a success has no mean time
     # the wait for the background compiles after pre-training is reported where they ran, and only there
@@ -235,7 +236,7 @@ def test_every_evaluation_rolls_out_from_the_same_initial_states(tmp_path, monke
                                dppo=dataclasses.replace(task.dppo, actor_lr=0.0, num_envs=8, steps_per_iter=4, minibatch_size=64))
     args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=40, demos=10,
                           out=str(tmp_path / "frozen"), progress=False)
-    curve = pipeline.run(task, args)["runs"]["noaccel"][0]["curve"]
+    curve = pipeline.run(task, runconfig.resolve(task, args))["runs"]["noaccel"][0]["curve"]
     assert 0.0 < curve[0]["success_rate"] < 1.0  # some initial states succeed and some fail: the test can tell
     assert [(p["success_rate"], p["execution_time"]) for p in curve] == [(curve[0]["success_rate"],
                                                                           curve[0]["execution_time"])] * 3
@@ -247,3 +248,22 @@ def test_smoke_size_builds_its_env_from_a_changed_config():
     env = experiment.smoke_sized(task).make_env()
     assert env.time_limit == env.cfg.time_limit == 40 and env.cfg.panda.timestep == 0.005
     assert task.make_env().time_limit == 400
+
+
+@pytest.mark.parametrize("name, flags", [("maze", {}), ("square", {"smoke": True}),
+                                         ("lift", {"timestep": 0.005, "max_contact_points": 16, "vmax": 2.5})])
+def test_a_run_config_reads_back_as_it_was_written(tmp_path, name, flags):
+    """config.json holds the whole run (env config included): what --resume reads back is what ran."""
+    config = runconfig.resolve(experiment.load(name), runconfig.Args(out=str(tmp_path), **flags))
+    config.save()
+    assert runconfig.RunConfig.load(str(tmp_path)) == config
+    assert env_settings(config.make_env()) == env_settings(config.env.make())
+
+
+def test_a_corrupt_config_is_refused_in_one_line(tmp_path):
+    config = runconfig.resolve(experiment.load("maze"), runconfig.Args(out=str(tmp_path)))
+    config.save()
+    saved = json.load(open(tmp_path / "config.json"))
+    json.dump({**saved, "dppo": {**saved["dppo"], "actor_learning_rate": 1e-5}}, open(tmp_path / "config.json", "w"))
+    with pytest.raises(InputError, match="not the config of a run of this sajax version"):
+        runconfig.RunConfig.load(str(tmp_path))

@@ -23,7 +23,6 @@ from envs import core, maze
 from sajax import cli, data, dppo, experiment, pipeline, pretrain, runconfig
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
-from sajax.io import write_json
 from sajax.policy import PolicySpec
 
 
@@ -131,8 +130,11 @@ def runs(tmp_path_factory):
         for step in os.listdir(root / "killed0" / "checkpoints" / "dppo"):
             if step != "0":
                 shutil.rmtree(root / "killed0" / "checkpoints" / "dppo" / step)
-        resume = lambda out: cli.main(task, ["--resume", str(root / out)])  # noqa: E731  (no other flag)
-        resumed, resumed_from_0 = resume("killed"), resume("killed0")
+        resumed = cli.main(task, ["--resume", str(root / "killed")])  # no other flag
+        # a run continues under its config.json, whatever its experiment file says meanwhile (here fine-tuning's
+        # learning rate, which would change every curve point after iteration 0)
+        edited = dataclasses.replace(task, dppo=dataclasses.replace(task.dppo, actor_lr=10 * task.dppo.actor_lr))
+        resumed_from_0 = cli.main(edited, ["--resume", str(root / "killed0")])
     finally:
         os.chdir(cwd)
     return root, whole, again, resumed, resumed_from_0, f"killed {delay_s:.2f} s after its iteration-2 checkpoint"
@@ -172,35 +174,30 @@ def test_interrupted_and_resumed_run_matches_the_uninterrupted_one(runs):
 def test_a_used_output_directory_is_not_overwritten(runs):
     root = runs[0]
     with pytest.raises(InputError, match="--resume"):
-        pipeline.run(tiny_task(), runconfig.Args(seeds=1, iterations=2, out=str(root / "whole"), progress=False))
-
-
-@pytest.mark.slow
-def test_a_run_resumed_under_changed_settings_is_refused(runs):
-    """An experiment file edited since the run started (here its learning rate) would continue the checkpoints
-    under other settings: --resume says what changed instead."""
-    root, task = runs[0], tiny_task()
-    changed = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, lr=3e-4))
-    with pytest.raises(SystemExit, match=r"settings changed since it started \(pretrain\.lr\)"):
-        cli.main(changed, ["--resume", str(root / "whole")])
-
-
-def test_resumable_configs_may_differ_only_in_loop_lengths_progress_and_device():
-    saved = {"args": {"iterations": 4, "eval_every": 2, "progress": True, "vmax": 3.0}, "device": "cpu",
-             "env": {"env": "Square", "config": {"panda": {"timestep": 0.002}}}}
-    runconfig.check_resumable(saved, {**saved, "args": {**saved["args"], "iterations": 9, "progress": False},
-                                      "device": "cuda:0", "new_key": 1})
-    moved = {**saved, "env": {"env": "Square", "config": {"panda": {"timestep": 0.005}}}, "args": {"vmax": 2.0}}
-    with pytest.raises(InputError, match=r"\(args\.vmax, env\.config\.panda\.timestep\)"):
-        runconfig.check_resumable(saved, moved)
+        task = tiny_task()
+        pipeline.run(task, runconfig.resolve(task, runconfig.Args(seeds=1, iterations=2, out=str(root / "whole"),
+                                                                  progress=False)))
 
 
 def test_resume_keeps_the_saved_loop_lengths_unless_given(tmp_path):
-    write_json(str(tmp_path / "config.json"), {"args": dataclasses.asdict(runconfig.Args(iterations=7, eval_every=5))})
-    saved = runconfig.resumed_args(runconfig.Args(resume=str(tmp_path)))
-    assert (saved.iterations, saved.eval_every) == (7, 5)
-    given = runconfig.resumed_args(runconfig.Args(resume=str(tmp_path), iterations=9, eval_every=3))
-    assert (given.iterations, given.eval_every) == (9, 3)
+    task = tiny_task()
+    runconfig.resolve(task, runconfig.Args(iterations=7, eval_every=5, out=str(tmp_path))).save()
+    saved = runconfig.resumed(runconfig.Args(resume=str(tmp_path)))
+    assert (saved.iterations, saved.eval_every, saved.out) == (7, 5, str(tmp_path))
+    given = runconfig.resumed(runconfig.Args(resume=str(tmp_path), iterations=9, eval_every=3, progress=False))
+    assert (given.iterations, given.eval_every, given.progress) == (9, 3, False)
+
+
+def test_resume_refuses_flags_it_would_ignore(tmp_path):
+    runconfig.resolve(tiny_task(), runconfig.Args(out=str(tmp_path))).save()
+    with pytest.raises(SystemExit, match=r"--vmax, --seeds cannot change"):
+        cli.main(tiny_task(), ["--resume", str(tmp_path), "--seeds", "4", "--vmax", "2"])
+
+
+def test_resume_with_another_task_is_refused(tmp_path):
+    runconfig.resolve(tiny_task(), runconfig.Args(out=str(tmp_path))).save()
+    with pytest.raises(SystemExit, match="is a maze run"):
+        cli.main(experiment.load("lift"), ["--resume", str(tmp_path)])
 
 
 def test_cli_reports_bad_input_in_one_line(tmp_path):

@@ -46,7 +46,7 @@ def test_table_from_an_unfinished_run(tmp_path):
     """A run killed mid fine-tuning has config.json and log.csv but no results.json: its evaluations still count."""
     run = tmp_path / "killed"
     os.makedirs(run)
-    json.dump({"task": "lift", "args": {"eval_episodes": 200}}, open(run / "config.json", "w"))
+    json.dump({"task": "lift", "eval_episodes": 200}, open(run / "config.json", "w"))
     rows = [{"method": m, "seed": 0, **point(steps, failed, success, time)} | {"losses/pg": 0.1}
             for m, curve in {"noaccel": [(0, 0, 1.0, 50.0), (3200, 9, 1.0, 40.0)],
                              "speedaug": [(0, 0, 0.99, 34.0), (3200, 4, 1.0, 24.0)]}.items()

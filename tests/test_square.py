@@ -53,7 +53,7 @@ def test_square_experiment_smoke(tmp_path, monkeypatch):
 
     monkeypatch.chdir(tmp_path)
     args = runconfig.Args(method=("speedaug", "noaccel"), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
-    results = pipeline.run(experiment.load("square"), args)
+    results = pipeline.run(experiment.load("square"), runconfig.resolve(experiment.load("square"), args))
     assert os.path.getsize(tmp_path / "out" / "summary.md") > 0
     assert [p["iteration"] for p in results["runs"]["noaccel"][0]["curve"]] == [0, 1, 2]
     (demo_file,) = (tmp_path / "runs" / "demos").glob("square_*_smoke.hdf5")
@@ -62,6 +62,13 @@ def test_square_experiment_smoke(tmp_path, monkeypatch):
     assert len(demos) == 4 and 110 <= np.mean(lengths) <= 190, lengths  # robomimic's Square demos: ~151 steps
     for demo in demos:
         assert np.abs(np.diff(demo["actions"][:, :6], axis=0)).max() < 0.3  # smooth targets, no axis-angle flips
+    # square_stages.py reads the run back from its config.json and pre-training checkpoint alone
+    from conftest import script
+
+    lanes, env, policy, params, _, steps = script("experiments/square_stages.py").pretrained_lanes(str(tmp_path / "out"),
+                                                                                                 None)
+    assert lanes == [("speedaug", 0), ("noaccel", 0)] and steps == 100 and env.time_limit == 40
+    assert jax.tree.leaves(params)[0].shape[0] == 2 and policy.denoiser == "mlp"
 
 
 @pytest.mark.slow
