@@ -8,11 +8,14 @@ Expect milliseconds per step with the fix and up to seconds without it.
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import subprocess
 import sys
+from typing import Literal
+
+import tyro
 
 from sajax.platform import CPU_FUSION_FLAG, OPT_OUT_VARIABLE
 
@@ -50,12 +53,18 @@ def time_step(steps: int, batch: int) -> dict:
     return {"compile_s": compile_s, "ms_per_step": 1e3 * (time.perf_counter() - start) / steps}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20)
-    parser.add_argument("--batch", type=int, default=1)
-    parser.add_argument("--child", choices=["on", "off"], help=argparse.SUPPRESS)
-    args = parser.parse_args()
+@dataclasses.dataclass(frozen=True)
+class Args:
+    steps: int = 20
+    """timed steps after compiling"""
+    batch: int = 1
+    """chains stepped together (vmapped)"""
+    child: Literal["on", "off"] | None = None
+    """internal: time one setting in this process (the run starts one process per setting)"""
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
     if args.child:
         print(json.dumps(time_step(args.steps, args.batch)))
         return

@@ -21,18 +21,18 @@ captured per warm call (``warp_graphs_per_call``): 0 where every call replays a 
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import functools
 import os
 import sys
 import tempfile
 import time
-from typing import Callable, Sequence
+from typing import Callable, Literal, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import tyro
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import rotations
@@ -226,30 +226,33 @@ def format_row(key: str, r: dict) -> str:
             f"{r['save_s']:.2f} s {r['state_mb']:.0f} MB)")
 
 
-def arg_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", nargs="+", default=list(BENCH), choices=list(BENCH))
-    parser.add_argument("--envs", type=int, nargs="+", default=[1024, 4096, 16384])
-    parser.add_argument("--denoisers", nargs="+", default=["mlp", "unet"], choices=["mlp", "unet"])
-    parser.add_argument("--skip", nargs="*", default=[], choices=["env", "raw", "dppo", "pretrain"],
-                        help="parts not to run (raw: the raw physics beside the env step)")
-    parser.add_argument("--max-contact-points", type=int, default=None,
-                        help="robot scenes: cap MJX's contacts per condim group (envs.panda.PandaConfig)")
-    parser.add_argument("--timestep", type=float, default=None,
-                        help="robot scenes: physics timestep in s, control still at 20 Hz (PandaConfig.at_timestep)")
-    parser.add_argument("--impl", default="jax", choices=["jax", "warp"],
-                        help="robot scenes: the MJX implementation that steps the physics (warp: MuJoCo Warp, needs "
-                             "warp-lang; env step and raw physics both through it)")
-    parser.add_argument("--warp-graph-mode", default=None,
-                        help="with --impl warp: how Warp's calls are CUDA-graphed (warp.JaxCallableGraphMode; "
-                             "default: MJX's, WARP on a GPU)")
-    parser.add_argument("--out", default="runs/bench.json", help="the JSON; the plot goes beside it (.png)")
-    return parser
+@dataclasses.dataclass(frozen=True)
+class Args:
+    tasks: tuple[Literal["maze", "lift", "can", "square"], ...] = ("maze", "lift", "can", "square")
+    """the tasks to measure"""
+    envs: tuple[int, ...] = (1024, 4096, 16384)
+    """env counts"""
+    denoisers: tuple[Literal["mlp", "unet"], ...] = ("mlp", "unet")
+    """the denoisers of the DPPO and pre-training rows"""
+    skip: tuple[Literal["env", "raw", "dppo", "pretrain"], ...] = ()
+    """parts not to run (raw: the raw physics beside the env step)"""
+    max_contact_points: int | None = None
+    """robot scenes: cap MJX's contacts per condim group (envs.panda.PandaConfig)"""
+    timestep: float | None = None
+    """robot scenes: physics timestep in s, control still at 20 Hz (PandaConfig.at_timestep)"""
+    impl: Literal["jax", "warp"] = "jax"
+    """robot scenes: the MJX implementation that steps the physics (warp: MuJoCo Warp, needs warp-lang; env
+    step and raw physics both through it)"""
+    warp_graph_mode: str | None = None
+    """with --impl warp: how Warp's calls are CUDA-graphed (warp.JaxCallableGraphMode; default: MJX's, WARP on
+    a GPU)"""
+    out: str = "runs/bench.json"
+    """the JSON; the plot goes beside it (.png)"""
 
 
 def main(argv: list[str] | None = None) -> dict:
     platform.enable_compilation_cache()
-    args = arg_parser().parse_args(argv)
+    args = tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
     device = jax.devices()[0]
     results = {"device": getattr(device, "device_kind", str(device)), "platform": device.platform,
                "jax": jax.__version__, "max_contact_points": args.max_contact_points, "timestep": args.timestep,

@@ -10,9 +10,12 @@ that the demos are slow on purpose and a x3 speed-up is physically possible.
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import importlib
 import time
+from typing import Literal
+
+import tyro
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
 from sajax import experiment, platform
@@ -20,16 +23,25 @@ from sajax.errors import InputError
 from sajax.io import write_json
 
 
-def main() -> None:
+@dataclasses.dataclass(frozen=True)
+class Args:
+    task: tuple[Literal["lift", "can", "square"], ...] = ("lift",)
+    """the tasks whose demonstrator runs"""
+    num: int = 200
+    """demos per task and speed"""
+    speeds: tuple[float, ...] = (1.0, 3.0)
+    """speeds to play the demos at (1: the demo pace)"""
+    timestep: float | None = None
+    """physics timestep in s (PandaConfig.at_timestep)"""
+    max_contact_points: int | None = None
+    """MJX's contact cap per condim group"""
+    out: str | None = None
+    """a JSON file for the rows"""
+
+
+def main(argv: list[str] | None = None) -> None:
     platform.enable_compilation_cache()
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--task", nargs="+", default=["lift"], choices=["lift", "can", "square"])
-    parser.add_argument("--num", type=int, default=200)
-    parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 3.0])
-    parser.add_argument("--timestep", type=float, default=None, help="physics timestep in s (PandaConfig.at_timestep)")
-    parser.add_argument("--max-contact-points", type=int, default=None, help="MJX's contact cap per condim group")
-    parser.add_argument("--out", default=None)
-    args = parser.parse_args()
+    args = tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
     rows = []
     print("| task | speed | demos tried | success rate | mean length | min | max | seconds |")
     print("|---|---|---|---|---|---|---|---|")

@@ -9,11 +9,11 @@ No-Accel succeeds, tempo selection matters, which is the regime of the paper's m
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 
 import jax
 import jax.numpy as jnp
+import tyro
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import maze
@@ -23,14 +23,21 @@ from sajax.policy import PolicySpec
 LANES = (("noaccel", 1.0, 1.0), ("accel 3", 3.0, 3.0), ("speedaug 3", 1.0, 3.0), ("accel 4", 4.0, 4.0))
 
 
-def main() -> None:
+@dataclasses.dataclass(frozen=True)
+class Args:
+    clearance: tuple[float, ...] = (0.25, 0.15, 0.08)
+    """the demos' distances from every wall"""
+    demos: int = 60
+    """RRT* demos per clearance"""
+    steps: int = 3000
+    """pre-training steps"""
+    episodes: int = 200
+    """evaluation rollouts per lane"""
+
+
+def main(argv: list[str] | None = None) -> None:
     platform.enable_compilation_cache()
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--clearance", type=float, nargs="+", default=[0.25, 0.15, 0.08])
-    parser.add_argument("--demos", type=int, default=60)
-    parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--episodes", type=int, default=200)
-    args = parser.parse_args()
+    args = tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
     spec = PolicySpec(obs_dim=2, action_dim=2, horizon=4, exec_horizon=2, denoiser="mlp")
     cfg = pretrain.PretrainConfig(steps=args.steps, lr=1e-3, lr_final=1e-4)
     lo, hi = (jnp.asarray([lane[i] for lane in LANES]) for i in (1, 2))

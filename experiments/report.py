@@ -11,13 +11,14 @@ report.md and curves.png under --out and prints the table.
 
 from __future__ import annotations
 
-import argparse
 import csv
+import dataclasses
 import glob
 import json
 import os
 
 import numpy as np
+import tyro
 
 from sajax import experiment, report
 from sajax.io import write_text
@@ -89,12 +90,20 @@ def table(merged: dict, goals: list[tuple[float, float]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    runs: tyro.conf.Positional[tuple[str, ...]]
+    """run directories or results.json files"""
+    goals: tuple[str, ...] = ("0.95,2", "0.95,2.5")
+    """SUCCESS,SPEEDUP pairs"""
+    out: str = "runs/report"
+    """where report.md and curves.png go"""
+
+
 def main(argv: list[str] | None = None) -> str:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="+", help="run directories or results.json files")
-    parser.add_argument("--goals", nargs="+", default=["0.95,2", "0.95,2.5"], help="SUCCESS,SPEEDUP pairs")
-    parser.add_argument("--out", default="runs/report")
-    args = parser.parse_args(argv)
+    args = tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
+    if not args.runs:
+        raise SystemExit("error: give one or more run directories (or their results.json)")
     try:
         goals = [tuple(float(v) for v in g.split(",")) for g in args.goals]
         assert all(len(g) == 2 for g in goals)

@@ -13,7 +13,6 @@ Rollouts are deterministic (as in the pipeline's evaluation), one episode per en
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import functools
 import operator
@@ -21,6 +20,7 @@ import os
 
 import jax
 import numpy as np
+import tyro
 
 import sajax  # noqa: F401  (the CPU XLA flag, before JAX initialises)
 from envs import scripted, square
@@ -79,17 +79,23 @@ def print_row(name: str, reached: dict[str, float]) -> None:
     print(f"| {name} | " + " | ".join(f"{reached[s]:.2f}" for s in STAGES) + " |", flush=True)
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    run: tyro.conf.Positional[str | None] = None
+    """a square_dppo.py run directory (config.json + checkpoints/pretrain)"""
+    demonstrator: tuple[float, ...] | None = None
+    """instead of a run's policies: the scripted demonstrator played at these speeds"""
+    episodes: int = 64
+    """rollouts per lane (or per speed)"""
+    pretrain_steps: int | None = None
+    """continue pre-training to this total first"""
+
+
 def main(argv: list[str] | None = None) -> None:
     platform.enable_compilation_cache()
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run", nargs="?", help="a square_dppo.py run directory (config.json + checkpoints/pretrain)")
-    parser.add_argument("--demonstrator", type=float, nargs="+", metavar="SPEED",
-                        help="instead of a run's policies: the scripted demonstrator played at these speeds")
-    parser.add_argument("--episodes", type=int, default=64)
-    parser.add_argument("--pretrain-steps", type=int, default=None, help="continue pre-training to this total first")
-    args = parser.parse_args(argv)
+    args = tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
     if (args.run is None) == (args.demonstrator is None):
-        parser.error("give a run directory or --demonstrator SPEED ..., not both")
+        raise SystemExit("error: give a run directory or --demonstrator SPEED ..., not both")
     table = "| {} | " + " | ".join(STAGES) + " |\n|---|" + "---|" * len(STAGES)
     if args.demonstrator:
         env = square.Square()
