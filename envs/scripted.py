@@ -21,7 +21,7 @@ import numpy as np
 from flax import struct
 
 from envs import rotations
-from envs.core import Env, State
+from envs.core import Env
 
 
 @struct.dataclass
@@ -72,20 +72,22 @@ def arrivals(durations: jax.Array) -> jax.Array:
     return jnp.concatenate([jnp.zeros((1,), jnp.float32), jnp.cumsum(durations)])
 
 
-PlanFn = Callable[[jax.Array, State, float], Plan]
+PlanFn = Callable[..., Plan]  # (key, state, speed, *per-episode args) -> Plan
 
 
 def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0):
-    """A jitted ``record(keys (N,)) -> (obs (N, T, Do), actions (N, T, A), success (N,), length (N,))``.
+    """A jitted ``record(keys (N,), *plan_args (N, ...)) -> (obs (N, T, Do), actions (N, T, A), success (N,),
+    length (N,))``.
 
     Each demo is played from its own reset; obs[t] is what the demonstrator saw before actions[t], and the
-    recording stops (is padded with the last step) once the episode succeeds.
+    recording stops (is padded with the last step) once the episode succeeds. ``plan_args``, if given, are
+    per-episode arguments passed on to ``plan(key, state, speed, *args)`` (e.g. a perturbation of it).
     """
 
-    def one(key: jax.Array):
+    def one(key: jax.Array, *plan_args):
         reset_key, plan_key = jax.random.split(key)
         state = env.reset(reset_key)
-        p = plan(plan_key, state, speed)
+        p = plan(plan_key, state, speed, *plan_args)
 
         def tick(carry, t):
             state, finished = carry

@@ -22,8 +22,10 @@ from envs.core import State
 from envs.panda import PandaConfig, PandaPhysics, PandaTask
 
 OBS_SPLITS = (14, 3, 4, 2)
-HANDLE = 0.054  # m, the handle's centre along the nut's x axis
 NUT_HALF_HEIGHT = 0.01
+# what demo_plan does: bump it where a change to the demonstrator changes its demos, so that demo files made
+# before are not read (sajax.experiment.demo_fingerprint); 2: the grasp moved to the handle's free middle
+DEMONSTRATOR_VERSION = 2
 DEMO_MAX_STEPS = 260  # the longest scripted demo (pace 1.2, every segment at its longest) is about 230 steps
 
 
@@ -99,13 +101,28 @@ def goal_box(env: Square) -> tuple[tuple[float, float], tuple[float, float]]:
     return (x - r, y - r), (x + r, y + r)
 
 
-def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:
+def grasp_reach(env: Square) -> float:
+    """How far from the nut's centre, along its x axis, the demonstrator closes on the handle (m): the middle
+    of the handle's part outside the ring, where the pads (18 mm along the handle) keep 8.75 mm from the ring's
+    side; at the handle's centre (54 mm) they kept 1.25 mm. With its grasp displaced and not corrected
+    (square_stages.py --grasp-errors, 32 episodes), the demonstrator lifts the nut with its wrist turned 10 deg
+    in 32 of 32 episodes (at the centre: 11) and with its grasp 10 mm toward the ring in 28 (at the centre: 1):
+    a policy's small grasp error no longer puts a pad on the ring."""
+    model = env.robot.mj_model
+    ring, handle = model.geom("nut_side_px"), model.geom("nut_handle")
+    return float((ring.pos[0] + ring.size[0] + handle.pos[0] + handle.size[0]) / 2)
+
+
+def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
+              grasp_error: jax.Array | None = None) -> scripted.Plan:
     """Handle, grasp, lift over the peg's top, carry the ring over the peg (turned square to it), lower, open.
 
     About 150 steps at speed 1 (robomimic's proficient-human Square demos: ~151). Per demo: an overall pace
     in [0.85, 1.2] and each segment's duration drawn; the gripper's closing and opening keep their physical
-    minimum at any speed.
+    minimum at any speed. ``grasp_error`` (4,): the grasp displaced along the handle, across it, up (m) and
+    turned (rad), uncorrected afterwards: how precise a policy's grasp must be (square_stages.py).
     """
+    error = jnp.zeros(4) if grasp_error is None else grasp_error
     keys = jax.random.split(key, 3)
     # approach, descend, close, lift, carry, lower, release, leave
     durations = scripted.segment_durations(keys[1], scripted.pace(keys[0], speed), low=(28.0, 18.0, 10.0, 20.0, 38.0, 24.0, 8.0, 6.0),
@@ -116,20 +133,23 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0) -> 
     physics = state.physics
     nut_pos, nut_quat = env.object_pose(physics)
     nut_yaw = rotations.yaw_of(nut_quat)
-    handle = nut_pos + HANDLE * jnp.stack([jnp.cos(nut_yaw), jnp.sin(nut_yaw), 0.0])
+    reach = grasp_reach(env)
+    along = jnp.stack([jnp.cos(nut_yaw), jnp.sin(nut_yaw), 0.0])
+    across = jnp.stack([-jnp.sin(nut_yaw), jnp.cos(nut_yaw), 0.0])
+    handle = nut_pos + (reach + error[0]) * along + error[1] * across
     # close across the handle (along the nut's y axis); the gripper is symmetric under half turns
     grasp_turn = env.robot.grasp_turn(nut_yaw + jnp.pi / 2, jnp.pi)
     # the carried ring turns with the hand: turn it square to the peg (any quarter turn fits), choosing the
     # quarter turn that brings the hand back within 45 deg of home, far from the wrist's joint limits
     square_turn = jnp.mod(-nut_yaw + jnp.pi / 4, jnp.pi / 2) - jnp.pi / 4
     square_turn = square_turn - jnp.round((grasp_turn + square_turn) / (jnp.pi / 2)) * (jnp.pi / 2)
-    grasp_quat = scripted.same_hemisphere(env.robot.turned_home(grasp_turn), home)
+    grasp_quat = scripted.same_hemisphere(env.robot.turned_home(grasp_turn + error[3]), home)
     place_quat = scripted.same_hemisphere(env.robot.turned_home(grasp_turn + square_turn), home)
     placed_yaw = nut_yaw + square_turn
     peg = jnp.concatenate([env.peg_xy, jnp.zeros(1)])
-    handle_over_peg = peg + HANDLE * jnp.stack([jnp.cos(placed_yaw), jnp.sin(placed_yaw), 0.0])
+    handle_over_peg = peg + reach * jnp.stack([jnp.cos(placed_yaw), jnp.sin(placed_yaw), 0.0])
     # the nut starts in the air and falls onto the table; the pads' lower edge stays 6 mm above the table
-    grasp = handle.at[2].set(env.cfg.table_height + NUT_HALF_HEIGHT + 0.005)
+    grasp = handle.at[2].set(env.cfg.table_height + NUT_HALF_HEIGHT + 0.005 + error[2])
     above = grasp + jnp.array([0.0, 0.0, 1.0]) * hover
     carry_z = env.cfg.table_height + 0.2  # the peg's top is 0.13 above the table; the ring hangs below the hand
     lifted, over_peg = grasp.at[2].set(carry_z), handle_over_peg.at[2].set(carry_z)

@@ -20,6 +20,7 @@ EXPERIMENT = Experiment(
     name="square",
     make_env=square.Square,
     make_demos=lambda env, num, seed: square.make_demos(num, seed, cfg=env.cfg)[0],
+    demonstrator_version=square.DEMONSTRATOR_VERSION,
     obs_keys=panda.OBS_KEYS,
     obs_splits=square.OBS_SPLITS,
     # The paper's horizons; an MLP denoiser as in DPPO's robomimic configs (--denoiser unet: the paper's U-Net).

@@ -4,6 +4,7 @@ and finish (robosuite's success: on the peg, released).
     python experiments/square_stages.py runs/square --episodes 64
     python experiments/square_stages.py runs/square --pretrain-steps 30000   # continue pre-training first
     python experiments/square_stages.py --demonstrator 1 3 --episodes 64    # the scripted demos, played x1 and x3
+    python experiments/square_stages.py --grasp-errors --episodes 32        # the demonstrator's grasp displaced
 
 Reads the run's config.json and its pre-training checkpoint (``RUN/checkpoints/pretrain``). With
 ``--pretrain-steps`` above the checkpoint's, pre-training continues there to that total (the learning-rate
@@ -15,10 +16,12 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import operator
 import os
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import tyro
 
@@ -68,11 +71,43 @@ def stages(env, policy, params, norms, episodes: int, key: jax.Array) -> dict[st
 
 def demonstrator_stages(env: square.Square, speed: float, episodes: int, key: jax.Array) -> dict[str, float]:
     """STAGES reached by the scripted demonstrator's episodes played at ``speed`` (1 = the demos' pace)."""
+    return recorded_stages(env, speed, jax.random.split(key, episodes))[0]
+
+
+def grasp_errors(env: square.Square) -> list[tuple[str, float, float, float, float]]:
+    """(name, along the handle m, across it m, up m, wrist turn rad) of each grasp error the demonstrator is
+    played with: one kind at a time, and the handle's centre (a grasp 7.5 mm nearer the ring) with errors."""
+    centre = float(env.robot.mj_model.geom("nut_handle").pos[0]) - square.grasp_reach(env)
+    ten = math.radians(10)
+    return [("none", 0.0, 0.0, 0.0, 0.0), ("along +10 mm", 0.01, 0.0, 0.0, 0.0),
+            ("along -10 mm (to the ring)", -0.01, 0.0, 0.0, 0.0), ("across 8 mm", 0.0, 0.008, 0.0, 0.0),
+            ("up 10 mm", 0.0, 0.0, 0.01, 0.0), ("turned 10 deg", 0.0, 0.0, 0.0, ten),
+            ("turned 20 deg", 0.0, 0.0, 0.0, 2 * ten), ("at the handle's centre", centre, 0.0, 0.0, 0.0),
+            ("centre, turned 10 deg", centre, 0.0, 0.0, ten), ("centre, -10 mm", centre - 0.01, 0.0, 0.0, 0.0)]
+
+
+def grasp_error_stages(env: square.Square, episodes: int, key: jax.Array) -> list[dict[str, float]]:
+    """STAGES reached by the demonstrator at the demos' pace with each of ``grasp_errors`` (``demo_plan``'s
+    ``grasp_error``), all on the same ``episodes`` resets, in one vmapped recording."""
+    errors = grasp_errors(env)
+    per_episode = np.repeat(np.asarray([e[1:] for e in errors], np.float32), episodes, axis=0)
+    keys = jnp.concatenate([jax.random.split(key, episodes)] * len(errors))
+    return recorded_stages(env, 1.0, keys, jnp.asarray(per_episode), groups=len(errors))
+
+
+def recorded_stages(env: square.Square, speed: float, keys: jax.Array, grasp_errors: jax.Array | None = None,
+                    groups: int = 1) -> list[dict[str, float]]:
+    """STAGES reached by the demonstrator's episodes from ``keys`` (N,), with per-episode ``grasp_errors``
+    (N, 4) if given, tallied over each of ``groups`` consecutive equal parts of them."""
     record = scripted.make_recorder(env, functools.partial(square.demo_plan, env), square.DEMO_MAX_STEPS, speed)
-    obs, _, success, length = (np.asarray(x) for x in record(jax.random.split(key, episodes)))
-    nut = obs[..., :3].swapaxes(0, 1)  # (T, E, 3): robomimic's object key starts with the nut's position
-    alive = np.arange(nut.shape[0])[:, None] < length[None]
-    return reached_stages(env, nut, alive, success)
+    out = record(keys) if grasp_errors is None else record(keys, grasp_errors)
+    obs, _, success, length = (np.asarray(x) for x in out)
+    rows = []
+    for part in np.split(np.arange(len(success)), groups):
+        nut = obs[part, :, :3].swapaxes(0, 1)  # (T, E, 3): robomimic's object key starts with the nut's position
+        alive = np.arange(nut.shape[0])[:, None] < length[part][None]
+        rows.append(reached_stages(env, nut, alive, success[part]))
+    return rows
 
 
 def print_row(name: str, reached: dict[str, float]) -> None:
@@ -85,6 +120,9 @@ class Args:
     """a square_dppo.py run directory (config.json + checkpoints/pretrain)"""
     demonstrator: tuple[float, ...] | None = None
     """instead of a run's policies: the scripted demonstrator played at these speeds"""
+    grasp_errors: bool = False
+    """instead of a run's policies: the demonstrator at the demos' pace with its grasp displaced in each of
+    grasp_errors' ways, uncorrected: how precise a policy's grasp must be"""
     episodes: int = 64
     """rollouts per lane (or per speed)"""
     pretrain_steps: int | None = None
@@ -94,9 +132,16 @@ class Args:
 def main(argv: list[str] | None = None) -> None:
     platform.enable_compilation_cache()
     args = tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
-    if (args.run is None) == (args.demonstrator is None):
-        raise SystemExit("error: give a run directory or --demonstrator SPEED ..., not both")
+    if (args.run is not None) + (args.demonstrator is not None) + args.grasp_errors != 1:
+        raise SystemExit("error: give one of a run directory, --demonstrator SPEED ... or --grasp-errors")
     table = "| {} | " + " | ".join(STAGES) + " |\n|---|" + "---|" * len(STAGES)
+    if args.grasp_errors:
+        env = square.Square()
+        print(f"scripted demonstrator with its grasp displaced, {args.episodes} episodes each\n"
+              + table.format("grasp error"))
+        for (name, *_), reached in zip(grasp_errors(env), grasp_error_stages(env, args.episodes, jax.random.key(0))):
+            print_row(name, reached)
+        return
     if args.demonstrator:
         env = square.Square()
         print(f"scripted demonstrator, {args.episodes} episodes per speed\n" + table.format("speed"))

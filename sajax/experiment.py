@@ -47,6 +47,9 @@ class Experiment:
     speedtuning_horizon: int = 32  # SpeedTuning's prediction horizon (paper: 6 for the maze, 32 otherwise)
     demo_path_length: Callable[[dict], float] | None = None  # the reference of path efficiency, per demo
     num_demos: int = 200  # demos generated when the demo file is missing (robomimic's 200 per task)
+    # which version of make_demos' demonstrator: part of the demo file's name, so that a demonstrator changed
+    # in code (not through the env config) never reads the demos of the one before
+    demonstrator_version: int = 1
     iterations: int = 60  # DPPO iterations when --iterations is unset
 
 
@@ -118,26 +121,26 @@ def env_settings(env: Env, leave_out: tuple[str, ...] = ()) -> dict:
     return {"env": type(env).__name__, "config": settings(getattr(env, "cfg", None))}
 
 
-def demo_fingerprint(env: Env) -> str:
-    """8 hex digits of what makes an env's demos: its ``env_settings`` less the fields that only change how
-    the physics is stepped."""
-    text = json.dumps(env_settings(env, _STEPPING_FIELDS), sort_keys=True)
-    return hashlib.sha1(text.encode()).hexdigest()[:8]
+def demo_fingerprint(experiment: Experiment, env: Env) -> str:
+    """8 hex digits of what makes an experiment's demos: its demonstrator's version and ``env_settings(env)``
+    less the fields that only change how the physics is stepped."""
+    made_by = {**env_settings(env, _STEPPING_FIELDS), "demonstrator_version": experiment.demonstrator_version}
+    return hashlib.sha1(json.dumps(made_by, sort_keys=True).encode()).hexdigest()[:8]
 
 
 def default_demo_file(experiment: Experiment, env: Env, smoke: bool = False) -> str:
-    """runs/demos/<name>_<demo_fingerprint>.hdf5, so that demos made by another scene, physics (``--timestep``)
-    or demonstrator setting are never picked up; a --smoke run's few demos go to ..._smoke.hdf5, where no full
+    """runs/demos/<name>_<demo_fingerprint>.hdf5, so that demos made by another scene, physics (``--timestep``),
+    demonstrator setting or demonstrator version are never picked up; a --smoke run's few demos go to ..._smoke.hdf5, where no full
     run picks them up."""
     suffix = "_smoke" if smoke else ""
-    return os.path.join("runs", "demos", f"{experiment.name}_{demo_fingerprint(env)}{suffix}.hdf5")
+    return os.path.join("runs", "demos", f"{experiment.name}_{demo_fingerprint(experiment, env)}{suffix}.hdf5")
 
 
 def make_demo_file(experiment: Experiment, env: Env, path: str, num_demos: int) -> None:
     """Writes ``num_demos`` demos of the experiment's demonstrator, made in ``env``, to ``path``."""
     demos = experiment.make_demos(env, num_demos, 0)
     data.save_demos(path, demos, experiment.obs_keys, experiment.obs_splits,
-                    {"env_name": experiment.name, "fingerprint": demo_fingerprint(env)})
+                    {"env_name": experiment.name, "fingerprint": demo_fingerprint(experiment, env)})
 
 
 def read_demos(experiment: Experiment, env: Env, path: str) -> list:

@@ -8,13 +8,13 @@ from sajax import platform
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 platform.enable_compilation_cache()  # the tests' many processes share compiled programs (SAJAX_COMPILE_CACHE)
 
-# The files that take longest, longest first (seconds of one worker, fresh clone on the 2-core AMD EPYC: Square
-# 629, pipeline 246, notebook 162, Can 148, Lift 140, backends 134, sharding 123, baselines 120, reliability 115,
-# benchmarks 110). make test's two workers take whole files in collection order (--no-loadscope-reorder), so the
-# long ones start early and the short ones fill in at the end; ordered by test count, xdist left Square's 10 min
-# until late and one worker idle for about 3 min of it.
-LONGEST_FIRST = ("test_square.py", "test_pipeline.py", "test_notebook.py", "test_can.py", "test_lift.py",
-                 "test_backends.py", "test_sharding.py", "test_baselines.py", "test_reliability.py",
+# The files that take longest on a fresh clone on the 2-core CPU, longest first: Square's pipeline (its three
+# 25-substep programs compile for minutes), the rest of Square, the pipeline, the notebook, Can, Lift, ...
+# make test's two workers take whole files in collection order (--no-loadscope-reorder), so the long ones
+# start early and the short ones fill in at the end; ordered by test count, xdist left Square until late and
+# one worker idle meanwhile.
+LONGEST_FIRST = ("test_square_pipeline.py", "test_square.py", "test_pipeline.py", "test_notebook.py", "test_can.py",
+                 "test_lift.py", "test_backends.py", "test_sharding.py", "test_baselines.py", "test_reliability.py",
                  "test_benchmarks.py")
 
 

@@ -79,7 +79,7 @@ def test_bad_arguments_fail_early():
 def test_demos_only_makes_the_demo_file_and_stops(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     made = cli.main(experiment.load("maze"), ["--demos-only", "--demos", "6", "--out", "out", "--no-progress"])
-    fingerprint = experiment.demo_fingerprint(experiment.load("maze").make_env())
+    fingerprint = experiment.demo_fingerprint(experiment.load("maze"), experiment.load("maze").make_env())
     assert made == {"demo_file": os.path.join("runs", "demos", f"maze_{fingerprint}.hdf5"), "demos": 6}
     assert len(data.load_demos(made["demo_file"], experiment.load("maze").obs_keys)) == 6
     assert not os.path.exists("out")  # no run started
@@ -130,7 +130,9 @@ def test_physics_options_change_the_env_and_its_demos(tmp_path, monkeypatch):
     default_env = lift_task.make_env()
     assert experiment.default_demo_file(lift_task, default_env) != made  # another timestep
     capped = experiment.with_physics(lift_task, max_contact_points=16).make_env()
-    assert experiment.demo_fingerprint(capped) == experiment.demo_fingerprint(default_env)  # an exact cap shares them
+    assert experiment.demo_fingerprint(task, capped) == experiment.demo_fingerprint(task, default_env)  # exact cap
+    newer = dataclasses.replace(task, demonstrator_version=task.demonstrator_version + 1)
+    assert experiment.default_demo_file(newer, env) != made  # a changed demonstrator: its own demos
     assert experiment.default_demo_file(task, env, smoke=True).endswith("_smoke.hdf5")  # 4 demos
     assert env.robot.mj_model.opt.timestep == 0.005 and env.cfg.panda.substeps == 10
     assert env.cfg.panda.max_contact_points == 16

@@ -46,44 +46,6 @@ def test_success_needs_the_nut_on_the_peg_and_released(env, states):
     assert not np.asarray(success_with_nut_at(eef[0] + [0.0, 0.0, -0.01])).all()  # held: the eef is on it
 
 
-@pytest.mark.slow
-def test_square_experiment_smoke(tmp_path, monkeypatch):
-    """python experiments/square_dppo.py --smoke, in process: scripted demos, pre-training, DPPO, evaluation."""
-    from sajax import data, experiment, pipeline, runconfig
-
-    monkeypatch.chdir(tmp_path)
-    args = runconfig.Args(method=("speedaug", "noaccel"), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
-    results = pipeline.run(experiment.load("square"), runconfig.resolve(experiment.load("square"), args))
-    assert os.path.getsize(tmp_path / "out" / "summary.md") > 0
-    assert [p["iteration"] for p in results["runs"]["noaccel"][0]["curve"]] == [0, 1, 2]
-    (demo_file,) = (tmp_path / "runs" / "demos").glob("square_*_smoke.hdf5")
-    demos = data.load_demos(str(demo_file), panda.OBS_KEYS)
-    lengths = [len(d["actions"]) for d in demos]
-    assert len(demos) == 4 and 110 <= np.mean(lengths) <= 190, lengths  # robomimic's Square demos: ~151 steps
-    for demo in demos:
-        assert np.abs(np.diff(demo["actions"][:, :6], axis=0)).max() < 0.3  # smooth targets, no axis-angle flips
-    # square_stages.py reads the run back from its config.json and pre-training checkpoint alone
-    from conftest import script
-
-    lanes, env, policy, params, _, steps = script("experiments/square_stages.py").pretrained_lanes(str(tmp_path / "out"),
-                                                                                                 None)
-    assert lanes == [("speedaug", 0), ("noaccel", 0)] and steps == 100 and env.time_limit == 40
-    assert jax.tree.leaves(params)[0].shape[0] == 2 and policy.denoiser == "mlp"
-
-
-@pytest.mark.slow
-def test_demonstrator_stages_are_nested(env):
-    """experiments/square_stages.py --demonstrator: each stage is reached by no more episodes than the one before,
-    and at its demo pace the demonstrator gets through all of them (the demos themselves: the smoke test above)."""
-    from conftest import script
-
-    stages = script("experiments/square_stages.py")
-    # few episodes: on CPU the recorder's 260 steps cost seconds per episode (plus 15 s compiling)
-    reached = stages.demonstrator_stages(env, 1.0, 4, jax.random.key(0))
-    values = [reached[name] for name in stages.STAGES]
-    assert values == sorted(values, reverse=True) and values[-1] > 0, reached
-
-
 def test_contact_cap_is_exact_while_few_contacts_touch(env):
     """PandaConfig.max_contact_points: MJX's 104 Square contacts (8 of condim 3, 96 of condim 4: the nut's and the
     finger pads') become 8 + 32, and with the nut settling on the table (20 touching contacts) the capped physics
@@ -133,3 +95,26 @@ def test_robosuite_nut_material_and_the_legacy_one(env):
     assert heavy.robot.mj_model.body_mass[nut] == pytest.approx(10 * model.body_mass[nut], rel=1e-4)
     with pytest.raises(ValueError, match="no body"):
         panda.load_scene(os.path.join(panda.ASSETS, "square.xml"), env.cfg.panda.base_pos, geom_attributes={"bolt": {}})
+
+
+def test_the_demonstrator_grasps_the_handle_clear_of_the_ring(env, states):
+    """demo_plan closes on the middle of the handle's part outside the ring, so that the pads keep clear of
+    the ring's side by as much as they stay inside the handle's end (at the handle's centre they kept
+    1.25 mm, and a 10 deg or 10 mm grasp error put a pad on the ring: square.grasp_reach)."""
+    model = env.robot.mj_model
+    ring, handle, pad = model.geom("nut_side_px"), model.geom("nut_handle"), model.geom("left_pad")
+    reach = square.grasp_reach(env)
+    clear_of_ring = reach - pad.size[0] - (ring.pos[0] + ring.size[0])
+    assert clear_of_ring > 0.008 and np.isclose(clear_of_ring, handle.pos[0] + handle.size[0] - reach - pad.size[0])
+    state = jax.tree.map(lambda x: x[0], states)
+    plan = square.demo_plan(env, jax.random.key(0), state)
+    nut_pos, nut_quat = env.object_pose(state.physics)
+    yaw = rotations.yaw_of(nut_quat)
+    along, across = np.array([np.cos(yaw), np.sin(yaw)]), np.array([-np.sin(yaw), np.cos(yaw)])
+    np.testing.assert_allclose(plan.pos[2, :2] - nut_pos[:2], reach * along, atol=1e-6)
+    # square_stages.py --grasp-errors: the grasp displaced and turned as asked, the rest of the plan kept
+    displaced = square.demo_plan(env, jax.random.key(0), state, grasp_error=jnp.array([0.01, 0.002, 0.003, 0.1]))
+    np.testing.assert_allclose(displaced.pos[2] - plan.pos[2], [*(0.01 * along + 0.002 * across), 0.003], atol=1e-6)
+    turn = rotations.quat_mul(displaced.quat[2], rotations.quat_conj(plan.quat[2]))
+    assert np.isclose(abs(float(rotations.yaw_of(turn))), 0.1, atol=1e-5)
+    np.testing.assert_allclose(displaced.pos[5:], plan.pos[5:], atol=1e-6)  # carried to the peg as planned
