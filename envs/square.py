@@ -46,6 +46,9 @@ class SquareConfig:
     on_peg_height: float = 0.05
     release_distance: float = 0.0424  # robosuite: 1 - tanh(10 d) < 0.6
     time_limit: int = 400
+    # the demonstrator's (demo_plan's): where it closes on the handle, m from the nut's centre along its x axis;
+    # None: the middle of the handle's part outside the ring (grasp_reach)
+    grasp_reach: float | None = None
 
 
 def default_config() -> SquareConfig:
@@ -102,12 +105,15 @@ def goal_box(env: Square) -> tuple[tuple[float, float], tuple[float, float]]:
 
 
 def grasp_reach(env: Square) -> float:
-    """How far from the nut's centre, along its x axis, the demonstrator closes on the handle (m): the middle
-    of the handle's part outside the ring, where the pads (18 mm along the handle) keep 8.75 mm from the ring's
-    side; at the handle's centre (54 mm) they kept 1.25 mm. With its grasp displaced and not corrected
-    (square_stages.py --grasp-errors, 32 episodes), the demonstrator lifts the nut with its wrist turned 10 deg
-    in 32 of 32 episodes (at the centre: 11) and with its grasp 10 mm toward the ring in 28 (at the centre: 1):
-    a policy's small grasp error no longer puts a pad on the ring."""
+    """How far from the nut's centre, along its x axis, the demonstrator closes on the handle (m):
+    ``SquareConfig.grasp_reach``, by default the middle of the handle's part outside the ring, where the pads
+    (18 mm along the handle) keep 8.75 mm from the ring's side; at the handle's centre (54 mm) they kept
+    1.25 mm. With its grasp displaced and not corrected (square_stages.py --grasp-errors, 32 episodes), the
+    demonstrator lifts the nut with its wrist turned 10 deg in 32 of 32 episodes (at the centre: 11) and with
+    its grasp 10 mm toward the ring in 28 (at the centre: 1): a policy's small grasp error no longer puts a
+    pad on the ring."""
+    if env.cfg.grasp_reach is not None:
+        return env.cfg.grasp_reach
     model = env.robot.mj_model
     ring, handle = model.geom("nut_side_px"), model.geom("nut_handle")
     return float((ring.pos[0] + ring.size[0] + handle.pos[0] + handle.size[0]) / 2)

@@ -67,6 +67,9 @@ class Args:
     """how observations are scaled (data.Normaliser); actions are always min-max"""
     legacy_nut: bool = False
     """Square only: the nut of sajax's earlier scene instead of robosuite's"""
+    grasp_reach: float | None = None
+    """Square only: where the demonstrator closes on the handle, m from the nut's centre (default: the middle
+    of the handle's part outside the ring, 0.0615; 0.054: the handle's centre)"""
     demos: int | None = None
     """demos to generate when the demo file is missing (the experiment's if unset)"""
     demo_file: str | None = None
@@ -81,10 +84,13 @@ LEGACY_NUT = dict(nut_material=(("density", "1000"),), drop_height=0.02)
 
 def chosen_experiment(args: Args) -> experiment.Experiment:
     task = experiment.load(args.task)
-    if args.legacy_nut:
+    scene = {**(LEGACY_NUT if args.legacy_nut else {}),
+             **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach})}
+    if scene:
         if args.task != "square":
-            raise InputError("--legacy-nut is for --task square")
-        task = dataclasses.replace(task, make_env=lambda: square.Square(square.SquareConfig(**LEGACY_NUT)))
+            raise InputError("--legacy-nut and --grasp-reach are for --task square")
+        # the changed config keys the demo file too: these demos are made and kept apart
+        task = dataclasses.replace(task, make_env=lambda: square.Square(square.SquareConfig(**scene)))
     return task
 
 

@@ -2,9 +2,13 @@
 by initial yaw, and the rollouts saved beside the JSON."""
 
 import numpy as np
+import pytest
 from conftest import script
 
 import sajax  # noqa: F401
+from envs import square
+from sajax import experiment
+from sajax.errors import InputError
 
 
 def rollout():
@@ -39,3 +43,18 @@ def test_rollouts_are_saved_and_drawn_beside_the_json(tmp_path):
     saved = np.load(tmp_path / "run_paths.npz")
     assert saved["paths"].shape == (2, 4, 2, 3) and list(saved["lanes"]) == ["speedaug 0", "noaccel 0"]
     assert (tmp_path / "run_paths.png").stat().st_size > 0
+
+
+def test_scene_options_change_the_square_env_and_its_demo_file():
+    """--legacy-nut and --grasp-reach build Square from a changed config, whose demos go to a file of their own;
+    both are refused for another task."""
+    imitation = script("experiments/imitation.py")
+    default = imitation.chosen_experiment(imitation.Args())
+    centre = imitation.chosen_experiment(imitation.Args(grasp_reach=0.054))
+    env, centre_env = default.make_env(), centre.make_env()
+    assert square.grasp_reach(centre_env) == 0.054 and square.grasp_reach(env) == pytest.approx(0.0615)
+    assert experiment.default_demo_file(centre, centre_env) != experiment.default_demo_file(default, env)
+    legacy = imitation.chosen_experiment(imitation.Args(legacy_nut=True, grasp_reach=0.054)).make_env()
+    assert legacy.cfg.drop_height == 0.02 and legacy.cfg.grasp_reach == 0.054
+    with pytest.raises(InputError, match="for --task square"):
+        imitation.chosen_experiment(imitation.Args(task="can", grasp_reach=0.054))
