@@ -133,7 +133,8 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
 def summarise(rollout: dict, phase_names: tuple[str, ...]) -> dict:
     """One lane's numbers from its ``rollouts`` (NumPy arrays): success, execution time, success by initial yaw
     and, for a phased task, the phases reached and how the failures ended (never lifted, dropped, still held)
-    with the median closest approach (cm) of the failures that lifted."""
+    with the median closest approach (cm) of the failures that lifted and how far (cm, median) those that
+    never lifted moved the object."""
     success, length, yaw = rollout["success"], rollout["length"], rollout["yaw"]
     bins = np.minimum((yaw / (2 * np.pi) * YAW_BINS).astype(int), YAW_BINS - 1)
     out = {"success_rate": float(success.mean()),
@@ -149,6 +150,13 @@ def summarise(rollout: dict, phase_names: tuple[str, ...]) -> dict:
                            "held to the end": float((failed & held).mean())}
         approach = rollout["closest"][failed & reached[:, 0]]
         out["failed_closest_cm"] = float(np.median(approach) * 100) if approach.size else float("nan")
+        # how far the grasps that never lifted moved the object: ~0 never touched it, cm pushed it aside
+        unlifted = np.flatnonzero(failed & ~reached[:, 0])
+        if unlifted.size and rollout["paths"].shape[1] > 1:
+            paths, last = rollout["paths"][unlifted], rollout["alive"][unlifted].sum(axis=1) - 1
+            landed = paths[:, 1, :2]  # after the first chunk: the object has come to rest from its reset
+            moved = np.linalg.norm(paths[np.arange(unlifted.size), last, :2] - landed, axis=-1)
+            out["unlifted_moved_cm"] = float(np.median(moved) * 100)
     return out
 
 
@@ -247,12 +255,14 @@ def table(result: dict, point: dict) -> str:
     """The point's lanes as a markdown table, and each method's mean with its 95 % interval over seeds."""
     phase_names = list(point["lanes"][0].get("phases", {}))
     failure_names = list(point["lanes"][0].get("failures", {}))
-    columns = phase_names + [f"failed: {n}" for n in failure_names]
+    moved = any("unlifted_moved_cm" in lane for lane in point["lanes"])
+    columns = phase_names + [f"failed: {n}" for n in failure_names] + ["never lifted: moved cm"] * moved
     lines = [f"{result['task']} after {point['step']} steps, {result['args']['episodes']} rollouts per lane",
              "| lane | success | execution time |" + "".join(f" {n} |" for n in columns),
              "|---|---|---|" + "---|" * len(columns)]
     for (method, seed), lane in zip(result["lanes"], point["lanes"]):
-        values = [lane["phases"][n] for n in phase_names] + [lane["failures"][n] for n in failure_names]
+        values = ([lane["phases"][n] for n in phase_names] + [lane["failures"][n] for n in failure_names]
+                  + [lane.get("unlifted_moved_cm", float("nan"))] * moved)
         lines.append(f"| {method} {seed} | {lane['success_rate']:.3f} | {lane['execution_time']:.1f} |"
                      + "".join(f" {v:.2f} |" for v in values))
     for method in dict.fromkeys(m for m, _ in result["lanes"]):

@@ -28,6 +28,11 @@ def test_summarise_counts_phases_failures_and_success_by_initial_yaw():
     assert out["phases"] == {"lifted": 0.75, "placed": 0.5}
     assert out["failures"] == {"never lifted": 0.25, "dropped": 0.25, "held to the end": 0.25}
     assert np.isclose(out["failed_closest_cm"], 3.0)  # the median of the two failures that lifted: 4 and 2 cm
+    assert out["unlifted_moved_cm"] == 0.0  # the one never lifted stayed where it landed
+    pushed = {**rollout(), "paths": np.zeros((4, 3, 3), np.float32), "alive": np.ones((4, 3), bool)}
+    pushed["paths"][3, 0] = (0.3, 0.0, 0.9)  # falling at its reset: not counted as moved
+    pushed["paths"][3, 2, :2] = (0.03, 0.04)
+    assert np.isclose(imitation.summarise(pushed, ("lifted", "placed"))["unlifted_moved_cm"], 5.0)
     by_yaw = out["success_by_yaw"]
     assert len(by_yaw) == imitation.YAW_BINS and by_yaw[0] == 0.5 and by_yaw[6] == 0.0 and by_yaw[-1] == 0.0
     assert np.isnan(by_yaw[1])  # no rollout started there
