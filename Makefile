@@ -14,9 +14,10 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e ".[dev]"
 	touch $(STAMP)
 
-# Compiling dominates the suite and mostly keeps one core busy, so two pytest workers (one per CI core) take
-# 13 min where one takes 19 on a fresh clone; --dist loadfile keeps a file's shared fixtures on one worker, and
-# --no-loadscope-reorder hands the files out longest first (tests/conftest.py orders them).
+# Compiling dominates the suite and mostly keeps one core busy, so it runs in two pytest workers (one per CI
+# core): 18 min 37 s on a fresh clone on the 2-core CPU (2026-12-20), 9 min 51 s with a warm compilation cache;
+# --dist loadfile keeps a file's shared fixtures on one worker, and --no-loadscope-reorder hands the files out
+# longest first (tests/conftest.py orders them).
 TEST_WORKERS ?= 2
 PYTEST := $(PY) -m pytest -q tests -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
