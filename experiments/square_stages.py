@@ -95,12 +95,12 @@ def grasp_error_stages(env: square.Square, episodes: int, key: jax.Array) -> lis
     return recorded_stages(env, 1.0, keys, jnp.asarray(per_episode), groups=len(errors))
 
 
-def recorded_stages(env: square.Square, speed: float, keys: jax.Array, grasp_errors: jax.Array | None = None,
+def recorded_stages(env: square.Square, speed: float, keys: jax.Array, errors: jax.Array | None = None,
                     groups: int = 1) -> list[dict[str, float]]:
-    """STAGES reached by the demonstrator's episodes from ``keys`` (N,), with per-episode ``grasp_errors``
-    (N, 4) if given, tallied over each of ``groups`` consecutive equal parts of them."""
+    """STAGES reached by the demonstrator's episodes from ``keys`` (N,), with per-episode grasp ``errors``
+    (N, 4; ``demo_plan``'s ``grasp_error``) if given, tallied over each of ``groups`` consecutive equal parts."""
     record = scripted.make_recorder(env, functools.partial(square.demo_plan, env), square.DEMO_MAX_STEPS, speed)
-    out = record(keys) if grasp_errors is None else record(keys, grasp_errors)
+    out = record(keys) if errors is None else record(keys, errors)
     obs, _, success, length = (np.asarray(x) for x in out)
     rows = []
     for part in np.split(np.arange(len(success)), groups):

@@ -136,15 +136,13 @@ def default_demo_file(experiment: Experiment, env: Env, smoke: bool = False) -> 
     return os.path.join("runs", "demos", f"{experiment.name}_{demo_fingerprint(experiment, env)}{suffix}.hdf5")
 
 
-def make_demo_file(experiment: Experiment, env: Env, path: str, num_demos: int) -> None:
-    """Writes ``num_demos`` demos of the experiment's demonstrator, made in ``env``, to ``path``."""
-    demos = experiment.make_demos(env, num_demos, 0)
-    data.save_demos(path, demos, experiment.obs_keys, experiment.obs_splits,
-                    {"env_name": experiment.name, "fingerprint": demo_fingerprint(experiment, env)})
-
-
-def read_demos(experiment: Experiment, env: Env, path: str) -> list:
-    """The demos of ``path`` (a robomimic-layout HDF5 file), checked against ``env``'s dimensions."""
+def demos_at(experiment: Experiment, env: Env, path: str, num_demos: int | None = None) -> list:
+    """The demos of ``path`` (a robomimic-layout HDF5 file), checked against ``env``'s dimensions; where the
+    file is missing and ``num_demos`` is given, first made there by the experiment's demonstrator in ``env``."""
+    if num_demos is not None and not os.path.exists(path):
+        made = experiment.make_demos(env, num_demos, 0)
+        data.save_demos(path, made, experiment.obs_keys, experiment.obs_splits,
+                        {"env_name": experiment.name, "fingerprint": demo_fingerprint(experiment, env)})
     demos = data.load_demos(path, experiment.obs_keys)
     obs_dim, action_dim = demos[0]["obs"].shape[1], demos[0]["actions"].shape[1]
     if (obs_dim, action_dim) != (env.observation_size, env.action_size):
@@ -158,7 +156,6 @@ def load_or_make_demos(experiment: Experiment, env: Env, demo_file: str | None =
     """The demos of ``demo_file``, else of ``default_demo_file``, made in ``env`` (``num_demos``, the
     experiment's by default) where that file is missing. ``env`` must be the experiment's with the run's
     physics (``with_physics``)."""
-    path = demo_file or default_demo_file(experiment, env, smoke)
-    if not os.path.exists(path) and demo_file is None:
-        make_demo_file(experiment, env, path, num_demos or experiment.num_demos)
-    return read_demos(experiment, env, path)
+    if demo_file is not None:
+        return demos_at(experiment, env, demo_file)
+    return demos_at(experiment, env, default_demo_file(experiment, env, smoke), num_demos or experiment.num_demos)

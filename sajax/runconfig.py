@@ -18,7 +18,7 @@ from sajax import dppo, io, pretrain
 from sajax.baselines.demospeedup import DemoSpeedupConfig
 from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.errors import InputError
-from sajax.experiment import Experiment, default_demo_file, has_robot, make_demo_file, read_demos, smoke_sized, with_physics
+from sajax.experiment import Experiment, default_demo_file, demos_at, has_robot, smoke_sized, with_physics
 from sajax.policy import PolicySpec
 
 Method = Literal["speedaug", "noaccel", "accel", "demospeedup", "speedtuning"]
@@ -250,9 +250,7 @@ def resumed(args: Args) -> RunConfig:
 def demos(experiment: Experiment, config: RunConfig, env: Env) -> list:
     """The run's demos: ``config.demo_file``, made in ``env`` by the experiment's demonstrator where it is the
     default file and missing."""
-    if config.num_demos is not None and not os.path.exists(config.demo_file):
-        make_demo_file(experiment, env, config.demo_file, config.num_demos)
-    return read_demos(experiment, env, config.demo_file)
+    return demos_at(experiment, env, config.demo_file, config.num_demos)
 
 
 def most_envs_per_call(experiment: Experiment, args: Args) -> int:
