@@ -23,6 +23,7 @@ from envs.panda import PandaConfig, PandaPhysics, PandaTask
 
 OBS_SPLITS = (14, 3, 4, 2)
 CAN_HALF_HEIGHT = 0.04
+GRASP_ABOVE_CENTRE = 0.005  # m: where the demonstrator closes the gripper, above the can's centre
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,7 +108,7 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     home = jnp.asarray(env.robot.home_quat)
     physics = state.physics
     can = env.object_pose(physics)[0]
-    grasp = can + jnp.array([0.0, 0.0, 0.005])
+    grasp = can + jnp.array([0.0, 0.0, GRASP_ABOVE_CENTRE])
     above = grasp + jnp.array([0.0, 0.0, 1.0]) * hover
     carry_z = env.cfg.wall_top + CAN_HALF_HEIGHT + 0.06  # the can's bottom clears the bin walls
     lifted = grasp.at[2].set(carry_z)
@@ -119,6 +120,15 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     quat = jnp.stack([start_quat] + [home] * 8)
     grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
     return scripted.Plan(pos=pos, quat=quat, grip=grip, arrive=scripted.arrivals(durations))
+
+
+GRASP_OFFSET = ("x", "y", "up")
+
+
+def grasp_offset(env: Can, physics: PandaPhysics) -> jax.Array:
+    """The hand against the demonstrator's grasp of the can where it stands (3,): x, y, up (m), read where a
+    policy closes the gripper (experiments/imitation.py)."""
+    return env.robot.eef_pos(physics) - env.object_pose(physics)[0] - jnp.array([0.0, 0.0, GRASP_ABOVE_CENTRE])
 
 
 def make_demos(num_demos: int, seed: int = 0, *, cfg: CanConfig | None = None, speed: float = 1.0,

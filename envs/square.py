@@ -23,6 +23,7 @@ from envs.panda import PandaConfig, PandaPhysics, PandaTask
 
 OBS_SPLITS = (14, 3, 4, 2)
 NUT_HALF_HEIGHT = 0.01
+GRASP_HEIGHT = NUT_HALF_HEIGHT + 0.005  # the demonstrator's grasp above the table: the pads' lower edge 6 mm above it
 # what demo_plan does: bump it where a change to the demonstrator changes its demos, so that demo files made
 # before are not read (sajax.experiment.demo_fingerprint); 2: the grasp moved to the handle's free middle
 DEMONSTRATOR_VERSION = 2
@@ -154,8 +155,8 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
     placed_yaw = nut_yaw + square_turn
     peg = jnp.concatenate([env.peg_xy, jnp.zeros(1)])
     handle_over_peg = peg + reach * jnp.stack([jnp.cos(placed_yaw), jnp.sin(placed_yaw), 0.0])
-    # the nut starts in the air and falls onto the table; the pads' lower edge stays 6 mm above the table
-    grasp = handle.at[2].set(env.cfg.table_height + NUT_HALF_HEIGHT + 0.005 + error[2])
+    # the nut starts in the air and falls onto the table
+    grasp = handle.at[2].set(env.cfg.table_height + GRASP_HEIGHT + error[2])
     above = grasp + jnp.array([0.0, 0.0, 1.0]) * hover
     carry_z = env.cfg.table_height + 0.2  # the peg's top is 0.13 above the table; the ring hangs below the hand
     lifted, over_peg = grasp.at[2].set(carry_z), handle_over_peg.at[2].set(carry_z)
@@ -167,6 +168,26 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
                       place_quat])
     grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
     return scripted.Plan(pos=pos, quat=quat, grip=grip, arrive=scripted.arrivals(durations))
+
+
+GRASP_OFFSET = ("along", "across", "up", "turn")
+
+
+def grasp_offset(env: Square, physics: PandaPhysics) -> jax.Array:
+    """The hand against the demonstrator's grasp of the nut where it lies (4,): along the handle (+ away from
+    the ring), across it, up (m) and the wrist's turn (rad, within +- pi/2: the fingers are symmetric under
+    half turns). ``demo_plan``'s ``grasp_error`` coordinates: read where a policy closes the gripper, what its
+    grasp got wrong, to set beside the errors the demonstrator's grasp tolerates (square_stages.py)."""
+    nut_pos, nut_quat = env.object_pose(physics)
+    yaw = rotations.yaw_of(nut_quat)
+    along = jnp.stack([jnp.cos(yaw), jnp.sin(yaw), 0.0])
+    across = jnp.stack([-jnp.sin(yaw), jnp.cos(yaw), 0.0])
+    hand = env.robot.eef_pos(physics)
+    closing = rotations.quat_to_mat(env.robot.eef_quat(physics))[:, 1]  # the fingers slide along hand y
+    # the demonstrator closes across the handle, along yaw + pi/2: the turn from there, wrapped to +- pi/2
+    turn = jnp.mod(jnp.arctan2(closing[1], closing[0]) - yaw, jnp.pi) - jnp.pi / 2
+    return jnp.stack([jnp.dot(hand - nut_pos, along) - grasp_reach(env), jnp.dot(hand - nut_pos, across),
+                      hand[2] - env.cfg.table_height - GRASP_HEIGHT, turn])
 
 
 def make_demos(num_demos: int, seed: int = 0, *, cfg: SquareConfig | None = None, speed: float = 1.0,

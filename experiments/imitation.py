@@ -10,20 +10,23 @@ its network (``--denoiser``) or its training (``--pretrain-steps``, ``--lr``), t
 file's. Every lane is evaluated on the same initial states, deterministically (as the experiments
 evaluate), one episode per env; the JSON is rewritten after each evaluation point, so a killed run keeps
 what it measured. Beside it, <out>_paths.npz holds the latest point's rollouts (the object's path at chunk
-starts, success, initial yaw) and, for Can and Square, <out>_paths.png draws them from above; the JSON counts
-how the failures ended (never lifted, dropped, still held at the time limit). ``--legacy-nut``: Square with
-the nut of sajax's earlier scene (density 1000, MuJoCo's default contact, dropped from 2 cm), for comparison
-with robosuite's (the default).
+starts, success, initial yaw, grasp offsets) and, for Can and Square, <out>_paths.png draws them from above;
+the JSON counts how the failures ended (never lifted, dropped, still held at the time limit) and how far
+the policy's hand was from the demonstrator's grasp where it closed the gripper (``square.grasp_offset``,
+``can.grasp_offset``). ``--legacy-nut``: Square with the nut of sajax's earlier scene (density 1000,
+MuJoCo's default contact, dropped from 2 cm), for comparison with robosuite's (the default).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import time
 from typing import Literal
 
+import flax.serialization
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -35,7 +38,8 @@ from sajax.errors import InputError
 from sajax.io import atomic_path, write_json
 from sajax.rollout import act_and_step
 
-PHASED = {"square": square, "can": can}  # tasks whose rollouts are also tallied by phase
+PHASED = {"square": square, "can": can}  # tasks whose rollouts are also tallied by phase and grasp
+CLOSING = -0.95  # the gripper's command (-1 open, +1 shut) above which a policy has begun to close it
 YAW_BINS = 12
 
 
@@ -75,7 +79,10 @@ class Args:
     demo_file: str | None = None
     """a robomimic-layout HDF5 file instead of the generated runs/demos/<task>_<fingerprint>.hdf5"""
     out: str = "runs/imitation.json"
-    """the JSON written after each evaluation point"""
+    """the JSON written after each evaluation point (the latest point's EMA params beside it, <out>_params.msgpack)"""
+    params: str | None = None
+    """instead of pre-training, roll out the EMA params an earlier run saved (its <out>_params.msgpack), given
+    that run's options"""
     progress: bool = True
 
 
@@ -98,23 +105,28 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
     """Deterministic first episodes of ``episodes`` envs: success (E,), length (E,), initial yaw (E,), the
     object's path at chunk starts (E, C, 3) and while alive (E, C); for a task module with ``phases`` and
     ``goal_box`` (``phased``) also which of its PHASES each reached (E, P), whether the object was still lifted
-    at the end (E,) and its closest approach in x, y to the goal's centre while lifted (E,; inf if never)."""
+    at the end (E,), its closest approach in x, y to the goal's centre while lifted (E,; inf if never) and the
+    hand's ``grasp_offset`` from the demonstrator's grasp where the policy first closed the gripper (E, K)."""
     num_chunks = math.ceil(env.time_limit / policy.exec_horizon)
     start = jax.vmap(env.reset)(jax.random.split(key, episodes))
 
     def chunk(carry, key):
         state, ended, success, length = carry
         pos = jax.vmap(lambda p: env.object_pose(p)[0])(state.physics)
+        # the hand against the demonstrator's grasp, and whether the gripper has begun to close
+        grasp = (jax.vmap(functools.partial(phased.grasp_offset, env))(state.physics) if phased is not None
+                 else jnp.zeros((episodes, 0)))
+        closing = state.physics.grip > CLOSING
         state, step = act_and_step(policy, env, norms, params, params, state, key, deterministic=True)
         newly = (step.done | step.truncated) & ~ended
         success = jnp.where(newly, step.done, success)
         length = jnp.where(newly, step.episode_length, length)
-        return (state, ended | newly, success, length), (pos, ~ended)
+        return (state, ended | newly, success, length), (pos, ~ended, grasp, closing & ~ended)
 
     no = jnp.zeros(episodes, bool)
-    (_, _, success, length), (paths, alive) = jax.lax.scan(
+    (_, _, success, length), (paths, alive, grasp, closing) = jax.lax.scan(
         chunk, (start, no, no, jnp.zeros(episodes, jnp.int32)), jax.random.split(jax.random.fold_in(key, 1), num_chunks))
-    paths, alive = jnp.swapaxes(paths, 0, 1), jnp.swapaxes(alive, 0, 1)
+    paths, alive, grasp, closing = (jnp.swapaxes(x, 0, 1) for x in (paths, alive, grasp, closing))
     yaw = jax.vmap(lambda p: rotations.yaw_of(env.object_pose(p)[1]))(start.physics)
     out = {"success": success, "length": length, "yaw": jnp.mod(yaw, 2 * jnp.pi), "paths": paths, "alive": alive}
     if phased is not None:
@@ -127,14 +139,21 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
         low, high = (jnp.asarray(c, jnp.float32) for c in phased.goal_box(env))
         distance = jnp.linalg.norm(paths[..., :2] - (low + high) / 2, axis=-1)
         out["closest"] = jnp.min(jnp.where(inside[..., 0], distance, jnp.inf), axis=1)
+        # read at the first chunk start after the policy commanded the gripper shut (the hand holds still
+        # while the fingers close); NaN where it never did
+        first = jnp.argmax(closing, axis=1)
+        at_close = jnp.take_along_axis(grasp, first[:, None, None], axis=1)[:, 0]
+        out["grasp_offset"] = jnp.where(jnp.any(closing, axis=1)[:, None], at_close, jnp.nan)
     return out
 
 
-def summarise(rollout: dict, phase_names: tuple[str, ...]) -> dict:
+def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[str, ...] = ()) -> dict:
     """One lane's numbers from its ``rollouts`` (NumPy arrays): success, execution time, success by initial yaw
     and, for a phased task, the phases reached and how the failures ended (never lifted, dropped, still held)
     with the median closest approach (cm) of the failures that lifted and how far (cm, median) those that
-    never lifted moved the object."""
+    never lifted moved the object; with ``offset_names`` (the task's GRASP_OFFSET) the median size of each
+    grasp offset (mm, a turn in deg) of the successes and of the failures that never lifted, and the share of
+    rollouts that never closed the gripper."""
     success, length, yaw = rollout["success"], rollout["length"], rollout["yaw"]
     bins = np.minimum((yaw / (2 * np.pi) * YAW_BINS).astype(int), YAW_BINS - 1)
     out = {"success_rate": float(success.mean()),
@@ -157,6 +176,15 @@ def summarise(rollout: dict, phase_names: tuple[str, ...]) -> dict:
             landed = paths[:, 1, :2]  # after the first chunk: the object has come to rest from its reset
             moved = np.linalg.norm(paths[np.arange(unlifted.size), last, :2] - landed, axis=-1)
             out["unlifted_moved_cm"] = float(np.median(moved) * 100)
+    if offset_names:
+        offset = rollout["grasp_offset"]
+        closed = ~np.isnan(offset[:, 0])
+        size = np.abs(offset) * np.asarray([np.degrees(1.0) if n == "turn" else 1000.0 for n in offset_names])
+        out["grasp_offset"] = {
+            group: {f"{n} {'deg' if n == 'turn' else 'mm'}": float(np.median(size[members & closed, i]))
+                    if (members & closed).any() else float("nan") for i, n in enumerate(offset_names)}
+            for group, members in (("succeeded", success), ("never lifted", ~success & ~rollout["reached"][:, 0]))}
+        out["never_closed"] = float((~closed).mean())
     return out
 
 
@@ -218,6 +246,23 @@ def main(args: Args) -> dict:
     result = {"task": args.task, "args": dataclasses.asdict(args), "pretrain": dataclasses.asdict(cfg),
               "policy": dataclasses.asdict(policy), "demos": len(demos), "device": str(jax.devices()[0]),
               "lanes": [list(lane) for lane in lanes], "points": []}
+    def record(step: int, params, losses: list, train_s: float) -> None:
+        begin = time.perf_counter()
+        out = jax.device_get(evaluate(params, eval_key))
+        point = {"step": step, "loss": np.mean(losses[-10:], axis=0).tolist() if losses else None,
+                 "pretrain_s": train_s, "eval_s": time.perf_counter() - begin,
+                 "lanes": [summarise({k: v[i] for k, v in out.items()}, *((phased.PHASES, phased.GRASP_OFFSET)
+                                                                      if phased else ((), ())))
+                           for i in range(len(lanes))]}
+        result["points"].append(point)
+        write_json(args.out, result)
+        save_paths(args.out, result, out, phased and phased.goal_box(single_frame_env))
+        print(table(result, point), flush=True)
+
+    if args.params is not None:
+        step, params = load_params(args.params, state.ema_params)
+        record(step, params, [], 0.0)
+        return result
     from tqdm.auto import tqdm
 
     started, losses = time.perf_counter(), []
@@ -225,19 +270,35 @@ def main(args: Args) -> dict:
         state, metrics = run(state)
         losses.append(np.asarray(metrics["losses/eps"]))
         if call + 1 in points:
-            train_s = time.perf_counter() - started
-            begin = time.perf_counter()
-            out = jax.device_get(evaluate(state.ema_params, eval_key))
-            point = {"step": (call + 1) * cfg.steps_per_call, "loss": np.mean(losses[-10:], axis=0).tolist(),
-                     "pretrain_s": train_s, "eval_s": time.perf_counter() - begin,
-                     "lanes": [summarise({k: v[i] for k, v in out.items()}, phased.PHASES if phased else ())
-                               for i in range(len(lanes))]}
-            result["points"].append(point)
-            write_json(args.out, result)
-            save_paths(args.out, result, out, phased and phased.goal_box(single_frame_env))
-            print(table(result, point), flush=True)
+            step = (call + 1) * cfg.steps_per_call
+            save_params(args.out, step, state.ema_params)
+            record(step, state.ema_params, losses, time.perf_counter() - started)
             started = time.perf_counter()
     return result
+
+
+def save_params(out: str, step: int, params) -> None:
+    """Every lane's EMA params (and the step they were taken at) beside the JSON: <out>_params.msgpack."""
+    blob = flax.serialization.msgpack_serialize({"step": step, "params": flax.serialization.to_state_dict(
+        jax.device_get(params))})
+    with atomic_path(f"{os.path.splitext(out)[0]}_params.msgpack") as tmp, open(tmp, "wb") as f:
+        f.write(blob)
+
+
+def load_params(path: str, like) -> tuple[int, object]:
+    """(step, params) from ``save_params``' file, in the structure of ``like`` (this run's lanes and policy)."""
+    try:
+        with open(path, "rb") as f:
+            saved = flax.serialization.msgpack_restore(f.read())
+        params = flax.serialization.from_state_dict(like, saved["params"])
+    except FileNotFoundError:
+        raise InputError(f"no params file {path}") from None
+    except (ValueError, KeyError, TypeError) as err:
+        raise InputError(f"{path} is not a params file of this run's lanes and policy: {err}") from None
+    mismatched = [a.shape for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(like)) if a.shape != b.shape]
+    if mismatched:
+        raise InputError(f"{path} holds params of other shapes (e.g. {mismatched[0]}) than this run's lanes and policy")
+    return int(saved["step"]), jax.tree.map(jnp.asarray, params)
 
 
 def save_paths(out: str, result: dict, rollout: dict, box) -> None:
@@ -245,7 +306,8 @@ def save_paths(out: str, result: dict, rollout: dict, box) -> None:
     success, initial yaw) and, for a task with a goal ``box``, <out>_paths.png (``plot_paths``)."""
     stem = os.path.splitext(out)[0]
     with atomic_path(f"{stem}_paths.npz") as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(f, **{k: rollout[k] for k in ("paths", "alive", "success", "yaw")},
+        np.savez_compressed(f, **{k: rollout[k] for k in ("paths", "alive", "success", "yaw", "grasp_offset")
+                                  if k in rollout},
                             lanes=np.asarray([f"{m} {s}" for m, s in result["lanes"]]))
     if box is not None:
         plot_paths(f"{stem}_paths.png", result, rollout, box)
@@ -265,6 +327,11 @@ def table(result: dict, point: dict) -> str:
                   + [lane.get("unlifted_moved_cm", float("nan"))] * moved)
         lines.append(f"| {method} {seed} | {lane['success_rate']:.3f} | {lane['execution_time']:.1f} |"
                      + "".join(f" {v:.2f} |" for v in values))
+    for (method, seed), lane in zip(result["lanes"], point["lanes"]):
+        if "grasp_offset" in lane:
+            lines.append(f"{method} {seed}, median grasp offsets: " + "; ".join(
+                f"{group} " + ", ".join(f"{name} {value:.1f}" for name, value in sizes.items())
+                for group, sizes in lane["grasp_offset"].items()) + f"; never closed {lane['never_closed']:.2f}")
     for method in dict.fromkeys(m for m, _ in result["lanes"]):
         rates = [lane["success_rate"] for (m, _), lane in zip(result["lanes"], point["lanes"]) if m == method]
         mean, half = report.mean_ci(rates)

@@ -18,7 +18,9 @@ def rollout():
             "reached": np.asarray([[True, True], [True, False], [True, True], [False, False]]),
             "lifted_at_end": np.asarray([False, False, True, False]),
             "closest": np.asarray([0.0, 0.04, 0.02, np.inf]),
-            "paths": np.zeros((4, 2, 3), np.float32), "alive": np.ones((4, 2), bool)}
+            "paths": np.zeros((4, 2, 3), np.float32), "alive": np.ones((4, 2), bool),
+            # (along, across, up m, turn rad) where each first closed the gripper; the last never closed it
+            "grasp_offset": np.asarray([[0.001, -0.002, 0.0, 0.05], [0.0] * 4, [0.0] * 4, [np.nan] * 4])}
 
 
 def test_summarise_counts_phases_failures_and_success_by_initial_yaw():
@@ -36,6 +38,11 @@ def test_summarise_counts_phases_failures_and_success_by_initial_yaw():
     by_yaw = out["success_by_yaw"]
     assert len(by_yaw) == imitation.YAW_BINS and by_yaw[0] == 0.5 and by_yaw[6] == 0.0 and by_yaw[-1] == 0.0
     assert np.isnan(by_yaw[1])  # no rollout started there
+    offsets = imitation.summarise(rollout(), ("lifted", "placed"), square.GRASP_OFFSET)
+    assert offsets["never_closed"] == 0.25
+    np.testing.assert_allclose(list(offsets["grasp_offset"]["succeeded"].values()), [1.0, 2.0, 0.0, np.degrees(0.05)])
+    assert list(offsets["grasp_offset"]["succeeded"]) == ["along mm", "across mm", "up mm", "turn deg"]
+    assert all(np.isnan(v) for v in offsets["grasp_offset"]["never lifted"].values())  # it never closed
     never = {**rollout(), "success": np.zeros(4, bool)}
     assert np.isnan(imitation.summarise(never, ())["execution_time"]) and "failures" not in imitation.summarise(never, ())
 
@@ -63,3 +70,24 @@ def test_scene_options_change_the_square_env_and_its_demo_file():
     assert legacy.cfg.drop_height == 0.02 and legacy.cfg.grasp_reach == 0.054
     with pytest.raises(InputError, match="for --task square"):
         imitation.chosen_experiment(imitation.Args(task="can", grasp_reach=0.054))
+
+
+def test_params_round_trip_and_refuse_another_runs(tmp_path):
+    """<out>_params.msgpack (--params) gives back the lanes' params it saved; a file of other shapes or no params
+    file at all is refused with the reason."""
+    imitation = script("experiments/imitation.py")
+    params = {"dense": {"kernel": np.arange(6, dtype=np.float32).reshape(2, 3), "bias": np.ones(3, np.float32)}}
+    out = str(tmp_path / "run.json")
+    imitation.save_params(out, 1500, params)
+    like = {"dense": {"kernel": np.zeros((2, 3), np.float32), "bias": np.zeros(3, np.float32)}}
+    step, loaded = imitation.load_params(str(tmp_path / "run_params.msgpack"), like)
+    assert step == 1500
+    np.testing.assert_array_equal(loaded["dense"]["kernel"], params["dense"]["kernel"])
+    with pytest.raises(InputError, match="other shapes"):
+        imitation.load_params(str(tmp_path / "run_params.msgpack"), {"dense": {"kernel": np.zeros((3, 3)),
+                                                                                "bias": np.zeros(3)}})
+    (tmp_path / "bad.msgpack").write_bytes(b"not msgpack")
+    with pytest.raises(InputError):
+        imitation.load_params(str(tmp_path / "bad.msgpack"), like)
+    with pytest.raises(InputError, match="no params file"):
+        imitation.load_params(str(tmp_path / "missing.msgpack"), like)

@@ -118,3 +118,25 @@ def test_the_demonstrator_grasps_the_handle_clear_of_the_ring(env, states):
     turn = rotations.quat_mul(displaced.quat[2], rotations.quat_conj(plan.quat[2]))
     assert np.isclose(abs(float(rotations.yaw_of(turn))), 0.1, atol=1e-5)
     np.testing.assert_allclose(displaced.pos[5:], plan.pos[5:], atol=1e-6)  # carried to the peg as planned
+
+
+def with_hand_at(env, physics, pos, quat):
+    """``physics`` with the eef read at ``pos`` and the hand turned to ``quat`` (kinematics' outputs only)."""
+    data = physics.data
+    return physics.replace(data=data.replace(site_xpos=data.site_xpos.at[env.robot.eef_site].set(pos),
+                                             xquat=data.xquat.at[env.robot.hand_body].set(quat)))
+
+
+def test_grasp_offset_reads_back_the_demonstrators_grasp_error(env, states):
+    """square.grasp_offset, which imitation.py reads where a policy closes the gripper, measures in demo_plan's
+    grasp_error coordinates: a hand at a displaced plan's grasp reads that error, and a half turn more
+    reads the same (the fingers are symmetric)."""
+    state = jax.tree.map(lambda x: x[0], states)
+    error = jnp.array([0.01, -0.002, 0.003, 0.1])
+    plan = square.demo_plan(env, jax.random.key(0), state, grasp_error=error)
+    offset = square.grasp_offset(env, with_hand_at(env, state.physics, plan.pos[2], plan.quat[2]))
+    np.testing.assert_allclose(offset, error, atol=1e-5)
+    half_turned = rotations.quat_mul(rotations.yaw_quat(jnp.pi), plan.quat[2])
+    np.testing.assert_allclose(square.grasp_offset(env, with_hand_at(env, state.physics, plan.pos[2], half_turned)),
+                               error, atol=1e-5)
+
