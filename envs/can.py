@@ -125,10 +125,12 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
 GRASP_OFFSET = ("x", "y", "up")
 
 
-def grasp_offset(env: Can, physics: PandaPhysics) -> jax.Array:
+def grasp_offset(env: Can, physics: PandaPhysics, target: jax.Array | None = None) -> jax.Array:
     """The hand against the demonstrator's grasp of the can where it stands (3,): x, y, up (m), read where a
-    policy closes the gripper (experiments/imitation.py)."""
-    return env.robot.eef_pos(physics) - env.object_pose(physics)[0] - jnp.array([0.0, 0.0, GRASP_ABOVE_CENTRE])
+    policy closes the gripper (experiments/imitation.py); with an action ``target`` (7,), the position it
+    commands instead of the hand's."""
+    hand = env.robot.eef_pos(physics) if target is None else target[:3]
+    return hand - env.object_pose(physics)[0] - jnp.array([0.0, 0.0, GRASP_ABOVE_CENTRE])
 
 
 def make_demos(num_demos: int, seed: int = 0, *, cfg: CanConfig | None = None, speed: float = 1.0,

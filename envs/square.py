@@ -173,17 +173,21 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
 GRASP_OFFSET = ("along", "across", "up", "turn")
 
 
-def grasp_offset(env: Square, physics: PandaPhysics) -> jax.Array:
+def grasp_offset(env: Square, physics: PandaPhysics, target: jax.Array | None = None) -> jax.Array:
     """The hand against the demonstrator's grasp of the nut where it lies (4,): along the handle (+ away from
     the ring), across it, up (m) and the wrist's turn (rad, within +- pi/2: the fingers are symmetric under
     half turns). ``demo_plan``'s ``grasp_error`` coordinates: read where a policy closes the gripper, what its
-    grasp got wrong, to set beside the errors the demonstrator's grasp tolerates (square_stages.py)."""
+    grasp got wrong, to set beside the errors the demonstrator's grasp tolerates (square_stages.py). With an
+    action ``target`` (7,), the pose it commands instead of the hand's."""
     nut_pos, nut_quat = env.object_pose(physics)
     yaw = rotations.yaw_of(nut_quat)
     along = jnp.stack([jnp.cos(yaw), jnp.sin(yaw), 0.0])
     across = jnp.stack([-jnp.sin(yaw), jnp.cos(yaw), 0.0])
-    hand = env.robot.eef_pos(physics)
-    closing = rotations.quat_to_mat(env.robot.eef_quat(physics))[:, 1]  # the fingers slide along hand y
+    if target is None:
+        hand, rotation = env.robot.eef_pos(physics), rotations.quat_to_mat(env.robot.eef_quat(physics))
+    else:
+        hand, rotation = target[:3], rotations.axis_angle_to_mat(target[3:6])
+    closing = rotation[:, 1]  # the fingers slide along hand y
     # the demonstrator closes across the handle, along yaw + pi/2: the turn from there, wrapped to +- pi/2
     turn = jnp.mod(jnp.arctan2(closing[1], closing[0]) - yaw, jnp.pi) - jnp.pi / 2
     return jnp.stack([jnp.dot(hand - nut_pos, along) - grasp_reach(env), jnp.dot(hand - nut_pos, across),

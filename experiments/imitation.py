@@ -6,7 +6,7 @@ and success by the object's initial yaw, for each (method, seed) lane pre-traine
     python experiments/imitation.py --task can --eval-at 50000 100000 --out runs/imitation/can.json
 
 One variant per call: the options below change the policy's input (``--obs-history``, ``--obs-normaliser``),
-its network (``--denoiser``) or its training (``--pretrain-steps``, ``--lr``), the rest is the experiment
+its network (``--denoiser``, ``--obs-encoder``) or its training (``--pretrain-steps``, ``--lr``), the rest is the experiment
 file's. Every lane is evaluated on the same initial states, deterministically (as the experiments
 evaluate), one episode per env; the JSON is rewritten after each evaluation point, so a killed run keeps
 what it measured. Beside it, <out>_paths.npz holds the latest point's rollouts (the object's path at chunk
@@ -65,6 +65,8 @@ class Args:
     """peak learning rate of the cosine schedule (the experiment's if unset)"""
     denoiser: Literal["unet", "mlp"] | None = None
     """noise predictor (the experiment's if unset)"""
+    obs_encoder: tuple[int, ...] | None = None
+    """the MLP denoiser's obs encoder widths, e.g. 512 64 (the experiment's if unset: none)"""
     obs_history: int = 1
     """observations the policy conditions on: the current one and obs_history - 1 before it"""
     obs_normaliser: Literal["minmax", "std"] = "minmax"
@@ -106,7 +108,8 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
     object's path at chunk starts (E, C, 3) and while alive (E, C); for a task module with ``phases`` and
     ``goal_box`` (``phased``) also which of its PHASES each reached (E, P), whether the object was still lifted
     at the end (E,), its closest approach in x, y to the goal's centre while lifted (E,; inf if never) and the
-    hand's ``grasp_offset`` from the demonstrator's grasp where the policy first closed the gripper (E, K)."""
+    hand's ``grasp_offset`` from the demonstrator's grasp where the policy first closed the gripper (E, K),
+    and at every chunk start that of the hand and of the chunk's first commanded action (E, C, K)."""
     num_chunks = math.ceil(env.time_limit / policy.exec_horizon)
     start = jax.vmap(env.reset)(jax.random.split(key, episodes))
 
@@ -114,19 +117,23 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
         state, ended, success, length = carry
         pos = jax.vmap(lambda p: env.object_pose(p)[0])(state.physics)
         # the hand against the demonstrator's grasp, and whether the gripper has begun to close
-        grasp = (jax.vmap(functools.partial(phased.grasp_offset, env))(state.physics) if phased is not None
-                 else jnp.zeros((episodes, 0)))
         closing = state.physics.grip > CLOSING
+        before = state.physics
         state, step = act_and_step(policy, env, norms, params, params, state, key, deterministic=True)
+        if phased is None:
+            grasp = commanded = jnp.zeros((episodes, 0))
+        else:  # the hand, and the chunk's first action, against the demonstrator's grasp
+            offset = jax.vmap(functools.partial(phased.grasp_offset, env))
+            grasp, commanded = offset(before), offset(before, norms.action.denormalise(step.chain[:, -1, 0]))
         newly = (step.done | step.truncated) & ~ended
         success = jnp.where(newly, step.done, success)
         length = jnp.where(newly, step.episode_length, length)
-        return (state, ended | newly, success, length), (pos, ~ended, grasp, closing & ~ended)
+        return (state, ended | newly, success, length), (pos, ~ended, grasp, commanded, closing & ~ended)
 
     no = jnp.zeros(episodes, bool)
-    (_, _, success, length), (paths, alive, grasp, closing) = jax.lax.scan(
+    (_, _, success, length), series = jax.lax.scan(
         chunk, (start, no, no, jnp.zeros(episodes, jnp.int32)), jax.random.split(jax.random.fold_in(key, 1), num_chunks))
-    paths, alive, grasp, closing = (jnp.swapaxes(x, 0, 1) for x in (paths, alive, grasp, closing))
+    paths, alive, grasp, commanded, closing = (jnp.swapaxes(x, 0, 1) for x in series)
     yaw = jax.vmap(lambda p: rotations.yaw_of(env.object_pose(p)[1]))(start.physics)
     out = {"success": success, "length": length, "yaw": jnp.mod(yaw, 2 * jnp.pi), "paths": paths, "alive": alive}
     if phased is not None:
@@ -144,7 +151,40 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
         first = jnp.argmax(closing, axis=1)
         at_close = jnp.take_along_axis(grasp, first[:, None, None], axis=1)[:, 0]
         out["grasp_offset"] = jnp.where(jnp.any(closing, axis=1)[:, None], at_close, jnp.nan)
+        # every chunk start's: how the hand, and what the policy commanded, approached the grasp (E, C, K)
+        out["hand_offsets"], out["commanded_offsets"] = grasp, commanded
     return out
+
+
+FIT_STEPS = 60  # demo steps whose chunks demo_fit compares: the approach and descent to the grasp
+
+
+def demo_fit(policy, norms, params, demos, key: jax.Array) -> dict:
+    """How closely the policy reproduces its own demos, open loop: at every exec-horizon-th step of each demo's
+    first FIT_STEPS, its deterministic chunk from the demo's observation against the demo's next H actions.
+    The median position (mm) and rotation (deg) error of the chunk's actions, over all and by the object's
+    initial yaw (YAW_BINS; robomimic's object key starts with the object's position and xyzw quaternion): a
+    policy that fits its demos but fails its rollouts drifts from them; one that does not fit them underfits."""
+    horizon, starts = policy.horizon, range(0, FIT_STEPS, policy.exec_horizon)
+    obs, target, yaw = [], [], []
+    for demo in demos:
+        padded = np.concatenate([demo["actions"], np.repeat(demo["actions"][-1:], FIT_STEPS + horizon, axis=0)])
+        obs += [demo["obs"][min(t, len(demo["obs"]) - 1)] for t in starts]
+        target += [padded[t:t + horizon] for t in starts]
+        quat = demo["obs"][0, 3:7]
+        yaw += [float(rotations.yaw_of(jnp.asarray(rotations.xyzw_to_wxyz(quat))))] * len(starts)
+    chunk, _ = policy.act(params, params, norms.obs.normalise(jnp.asarray(np.stack(obs))), key, deterministic=True)
+    actions, target = norms.action.denormalise(chunk), jnp.asarray(np.stack(target))
+    position_mm = 1000 * jnp.linalg.norm(actions[..., :3] - target[..., :3], axis=-1).mean(axis=-1)
+    dot = jnp.abs(jnp.sum(rotations.axis_angle_to_quat(actions[..., 3:6]) * rotations.axis_angle_to_quat(target[..., 3:6]),
+                          axis=-1))
+    rotation_deg = jnp.degrees(2 * jnp.arccos(jnp.clip(dot, 0.0, 1.0))).mean(axis=-1)
+    position_mm, rotation_deg = np.asarray(position_mm), np.asarray(rotation_deg)
+    bins = np.minimum((np.mod(yaw, 2 * np.pi) / (2 * np.pi) * YAW_BINS).astype(int), YAW_BINS - 1)
+    by_yaw = lambda x: [float(np.median(x[bins == b])) if (bins == b).any() else float("nan")  # noqa: E731
+                        for b in range(YAW_BINS)]
+    return {"position_mm": float(np.median(position_mm)), "rotation_deg": float(np.median(rotation_deg)),
+            "position_mm_by_yaw": by_yaw(position_mm), "rotation_deg_by_yaw": by_yaw(rotation_deg)}
 
 
 def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[str, ...] = ()) -> dict:
@@ -221,10 +261,12 @@ def main(args: Args) -> dict:
     single_frame_env = task.make_env()
     env = core.with_frames(single_frame_env, args.obs_history)
     demos = experiment.load_or_make_demos(task, single_frame_env, args.demo_file, args.demos)
-    dataset = data.ChunkDataset.from_demos(data.stack_frames(demos, args.obs_history), args.obs_normaliser)
+    policy_demos = data.stack_frames(demos, args.obs_history)
+    dataset = data.ChunkDataset.from_demos(policy_demos, args.obs_normaliser)
     norms = dataset.normalisers
     policy = dataclasses.replace(task.policy, obs_dim=env.observation_size,
-                                 denoiser=args.denoiser or task.policy.denoiser)
+                                 denoiser=args.denoiser or task.policy.denoiser,
+                                 mlp_obs_dims=task.policy.mlp_obs_dims if args.obs_encoder is None else args.obs_encoder)
     cfg = dataclasses.replace(task.pretrain, steps=args.pretrain_steps or task.pretrain.steps,
                               lr=args.lr or task.pretrain.lr)
     if cfg.lr_final > cfg.lr:
@@ -254,6 +296,9 @@ def main(args: Args) -> dict:
                  "lanes": [summarise({k: v[i] for k, v in out.items()}, *((phased.PHASES, phased.GRASP_OFFSET)
                                                                       if phased else ((), ())))
                            for i in range(len(lanes))]}
+        for i, lane in enumerate(point["lanes"]):
+            lane["demo_fit"] = demo_fit(policy, norms, jax.tree.map(lambda x, i=i: x[i], params), policy_demos,
+                                        jax.random.fold_in(eval_key, 2))
         result["points"].append(point)
         write_json(args.out, result)
         save_paths(args.out, result, out, phased and phased.goal_box(single_frame_env))
@@ -306,7 +351,8 @@ def save_paths(out: str, result: dict, rollout: dict, box) -> None:
     success, initial yaw) and, for a task with a goal ``box``, <out>_paths.png (``plot_paths``)."""
     stem = os.path.splitext(out)[0]
     with atomic_path(f"{stem}_paths.npz") as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(f, **{k: rollout[k] for k in ("paths", "alive", "success", "yaw", "grasp_offset")
+        np.savez_compressed(f, **{k: rollout[k] for k in ("paths", "alive", "success", "yaw", "grasp_offset",
+                                                            "hand_offsets", "commanded_offsets")
                                   if k in rollout},
                             lanes=np.asarray([f"{m} {s}" for m, s in result["lanes"]]))
     if box is not None:
@@ -328,6 +374,11 @@ def table(result: dict, point: dict) -> str:
         lines.append(f"| {method} {seed} | {lane['success_rate']:.3f} | {lane['execution_time']:.1f} |"
                      + "".join(f" {v:.2f} |" for v in values))
     for (method, seed), lane in zip(result["lanes"], point["lanes"]):
+        if "demo_fit" in lane:
+            fit = lane["demo_fit"]
+            lines.append(f"{method} {seed}, its chunks on its demos' first {FIT_STEPS} steps: {fit['position_mm']:.1f} mm, "
+                         f"{fit['rotation_deg']:.1f} deg (median); by initial yaw (deg): "
+                         + " ".join(f"{v:.0f}" for v in fit["rotation_deg_by_yaw"]))
         if "grasp_offset" in lane:
             lines.append(f"{method} {seed}, median grasp offsets: " + "; ".join(
                 f"{group} " + ", ".join(f"{name} {value:.1f}" for name, value in sizes.items())

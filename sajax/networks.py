@@ -107,15 +107,20 @@ class ConditionalUnet1D(nn.Module):
 
 
 class MLPDenoiser(nn.Module):
-    """A residual-free MLP on [flattened x_t, obs, time embedding]: cheap, for small tasks."""
+    """A residual-free MLP on [flattened x_t, obs, time embedding]: cheap, for small tasks. With ``obs_dims``
+    the obs first passes an MLP of those widths (Mish between them; DPPO's robomimic MLPs: [512, 64]), so
+    that the obs is not a small part of one wide first layer."""
 
     action_dim: int
     hidden: Sequence[int] = (256, 256, 256)
     time_dims: Sequence[int] = (16, 64, 16)
+    obs_dims: Sequence[int] = ()
 
     @nn.compact
     def __call__(self, x: jax.Array, t: jax.Array, obs: jax.Array) -> jax.Array:
         batch, horizon, _ = x.shape
+        for i, width in enumerate(self.obs_dims):
+            obs = nn.Dense(width)(mish(obs) if i else obs)
         h = jnp.concatenate([x.reshape(batch, -1), obs, TimeEmbedding(self.time_dims)(t)], axis=-1)
         for width in self.hidden:
             h = mish(nn.Dense(width)(h))

@@ -32,6 +32,7 @@ class PolicySpec:
     denoiser: str = "unet"  # "unet" (the paper's ConditionalUnet1D) or "mlp"
     channels: tuple[int, ...] = (40, 80)
     mlp_hidden: tuple[int, ...] = (256, 256, 256)
+    mlp_obs_dims: tuple[int, ...] = ()  # the MLP's obs encoder (networks.MLPDenoiser.obs_dims); () feeds obs as is
 
     def __post_init__(self):
         if not 1 <= self.exec_horizon <= self.horizon:
@@ -48,7 +49,7 @@ class PolicySpec:
     def module(self) -> nn.Module:
         if self.denoiser == "unet":
             return networks.ConditionalUnet1D(action_dim=self.action_dim, channels=self.channels)
-        return networks.MLPDenoiser(action_dim=self.action_dim, hidden=self.mlp_hidden)
+        return networks.MLPDenoiser(action_dim=self.action_dim, hidden=self.mlp_hidden, obs_dims=self.mlp_obs_dims)
 
     @property
     def schedule(self) -> diffusion.Schedule:

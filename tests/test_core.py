@@ -1,5 +1,6 @@
 """Core algorithms against independent float64 NumPy references written here."""
 
+import dataclasses
 import math
 
 import chex
@@ -10,6 +11,7 @@ import pytest
 
 import sajax  # noqa: F401  (applies the CPU XLA fix first)
 from sajax import diffusion, losses, networks, tempo
+from sajax.policy import PolicySpec
 
 # ---------------------------------------------------------------- references (plain NumPy, float64)
 
@@ -271,6 +273,18 @@ def test_unet_shapes(channels, horizon):
     x, t, obs = jnp.zeros((3, horizon, 7)), jnp.zeros((3,), jnp.int32), jnp.zeros((3, 23))
     params = net.init(jax.random.key(0), x, t, obs)
     assert net.apply(params, x, t, obs).shape == (3, horizon, 7)
+
+
+def test_mlp_obs_encoder_feeds_the_obs_through_its_widths():
+    """PolicySpec.mlp_obs_dims: the obs passes Dense layers of those widths before the main MLP; () feeds it as is."""
+    x, t, obs = jnp.zeros((3, 16, 7)), jnp.zeros((3,), jnp.int32), jnp.ones((3, 23))
+    spec = PolicySpec(obs_dim=23, action_dim=7, denoiser="mlp", mlp_hidden=(64,), mlp_obs_dims=(32, 8))
+    params = spec.module.init(jax.random.key(0), x, t, obs)["params"]
+    assert params["Dense_0"]["kernel"].shape == (23, 32) and params["Dense_1"]["kernel"].shape == (32, 8)
+    assert params["Dense_2"]["kernel"].shape == (16 * 7 + 8 + 16, 64)  # x_t, the obs embedding, the time embedding
+    assert spec.module.apply({"params": params}, x, t, obs).shape == (3, 16, 7)
+    plain = dataclasses.replace(spec, mlp_obs_dims=()).module.init(jax.random.key(0), x, t, obs)["params"]
+    assert plain["Dense_0"]["kernel"].shape == (16 * 7 + 23 + 16, 64)
 
 
 def test_critic_and_vmap_over_seeds():

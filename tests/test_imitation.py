@@ -1,13 +1,15 @@
 """experiments/imitation.py's bookkeeping: per-lane success, execution time, phases, how failures ended, success
 by initial yaw, and the rollouts saved beside the JSON."""
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from conftest import script
 
 import sajax  # noqa: F401
 from envs import square
-from sajax import experiment
+from sajax import data, experiment
 from sajax.errors import InputError
 
 
@@ -91,3 +93,35 @@ def test_params_round_trip_and_refuse_another_runs(tmp_path):
         imitation.load_params(str(tmp_path / "bad.msgpack"), like)
     with pytest.raises(InputError, match="no params file"):
         imitation.load_params(str(tmp_path / "missing.msgpack"), like)
+
+
+class ReplayPolicy:
+    """A stand-in policy whose chunk is H copies of the action its obs encodes (obs = the action, normalised),
+    moved by ``shift``: demo_fit must read back exactly that shift."""
+
+    horizon, exec_horizon = 4, 2
+
+    def __init__(self, norms, shift):
+        self.norms, self.shift = norms, jnp.asarray(shift, jnp.float32)
+
+    def act(self, frozen, finetuned, obs, key, deterministic=False):
+        action = self.norms.obs.denormalise(obs) + self.shift
+        chunk = self.norms.action.normalise(jnp.repeat(action[:, None], self.horizon, axis=1))
+        return chunk, None
+
+
+def test_demo_fit_reads_back_a_known_error():
+    """demo_fit compares the policy's chunks on its demos' observations with the demos' actions: a policy that
+    replays them exactly scores 0 mm and 0 deg, one off by 10 mm in x and turned 0.1 rad scores that."""
+    imitation = script("experiments/imitation.py")
+    rng = np.random.default_rng(0)
+    demos = []
+    for _ in range(6):  # one constant action per demo, and the obs is that action (its [3:7] read as a quaternion)
+        action = np.concatenate([rng.uniform(-0.2, 0.2, 3), [0.0, 0.0, rng.uniform(-3, 3)], [1.0]]).astype(np.float32)
+        demos.append({"obs": np.tile(action, (80, 1)), "actions": np.tile(action, (80, 1))})
+    norms = data.ChunkDataset.from_demos(demos).normalisers
+    exact = imitation.demo_fit(ReplayPolicy(norms, np.zeros(7)), norms, None, demos, jax.random.key(0))
+    assert exact["position_mm"] < 1e-3 and exact["rotation_deg"] < 0.1
+    off = imitation.demo_fit(ReplayPolicy(norms, [0.01, 0, 0, 0, 0, 0.1, 0]), norms, None, demos, jax.random.key(0))
+    assert np.isclose(off["position_mm"], 10.0, atol=1e-3) and np.isclose(off["rotation_deg"], np.degrees(0.1), atol=0.05)
+    assert len(off["rotation_deg_by_yaw"]) == imitation.YAW_BINS
