@@ -73,26 +73,49 @@ def arrivals(durations: jax.Array) -> jax.Array:
 
 
 PlanFn = Callable[..., Plan]  # (key, state, speed, *per-episode args) -> Plan
+NOISE_KNOT_STEPS = 10  # control steps between the independent draws of execution_noise, linear in between
 
 
-def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0):
+def execution_noise(key: jax.Array, steps: int, noise: tuple[float, float]) -> jax.Array:
+    """A smooth random displacement (steps, 4) of the executed target: position (3, std noise[0] m) and a turn
+    about world z (std noise[1] rad), drawn every NOISE_KNOT_STEPS and clipped at two standard deviations."""
+    knots = -(-steps // NOISE_KNOT_STEPS) + 1
+    scale = jnp.asarray([noise[0]] * 3 + [noise[1]], jnp.float32)
+    drawn = jnp.clip(jax.random.normal(key, (knots, 4)), -2.0, 2.0) * scale
+    t = jnp.arange(steps, dtype=jnp.float32) / NOISE_KNOT_STEPS
+    return jax.vmap(lambda column: jnp.interp(t, jnp.arange(knots, dtype=jnp.float32), column), in_axes=1, out_axes=1)(drawn)
+
+
+def displaced(action: jax.Array, offset: jax.Array) -> jax.Array:
+    """A Panda action (7,: position, axis-angle, gripper) moved by ``offset`` (4,: position, turn about z)."""
+    quat = rotations.quat_mul(rotations.yaw_quat(offset[3]), rotations.axis_angle_to_quat(action[3:6]))
+    return jnp.concatenate([action[:3] + offset[:3], rotations.quat_to_axis_angle(quat), action[6:]])
+
+
+def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, noise: tuple[float, float] = (0.0, 0.0)):
     """A jitted ``record(keys (N,), *plan_args (N, ...)) -> (obs (N, T, Do), actions (N, T, A), success (N,),
     length (N,))``.
 
     Each demo is played from its own reset; obs[t] is what the demonstrator saw before actions[t], and the
     recording stops (is padded with the last step) once the episode succeeds. ``plan_args``, if given, are
     per-episode arguments passed on to ``plan(key, state, speed, *args)`` (e.g. a perturbation of it).
+    ``noise`` (position m, turn rad; Panda actions): the robot executes the plan's targets ``displaced`` by
+    ``execution_noise`` while the recorded actions stay the plan's, so that the demos also show the way back to
+    the plan from beside it (DART, Laskey et al. 2017): a policy imitating them learns to correct its own
+    drift instead of meeting states no demo visited.
     """
 
     def one(key: jax.Array, *plan_args):
         reset_key, plan_key = jax.random.split(key)
         state = env.reset(reset_key)
         p = plan(plan_key, state, speed, *plan_args)
+        offsets = execution_noise(jax.random.fold_in(plan_key, 1), max_steps, noise)
 
         def tick(carry, t):
             state, finished = carry
             action = target_at(p, t.astype(jnp.float32) + 1.0)  # where the robot should be after this step
-            stepped = env.step(state, action)
+            executed = action if noise == (0.0, 0.0) else displaced(action, offsets[t])
+            stepped = env.step(state, executed)
             state = jax.tree.map(lambda a, b: jnp.where(finished, a, b), state, stepped)
             return (state, finished | stepped.done), (state.obs, action, finished)
 
@@ -107,8 +130,9 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0):
 
 def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_steps: int = 120,
                batch: int | None = None, speed: float = 1.0, progress: bool = True,
-               min_success: float = 0.5) -> tuple[list[dict], dict]:
-    """``num_demos`` successful demos [{"obs": (T, Do), "actions": (T, A)}] and the demonstrator's statistics.
+               min_success: float = 0.5, noise: tuple[float, float] = (0.0, 0.0)) -> tuple[list[dict], dict]:
+    """``num_demos`` successful demos [{"obs": (T, Do), "actions": (T, A)}] and the demonstrator's statistics;
+    ``noise``: ``make_recorder``'s.
 
     Episodes are recorded ``batch`` at a time (default: all demos and a 10 % margin in one vmapped call).
     Failed episodes are discarded (success-filtered demos, as robomimic's); a demonstrator that fails more
@@ -117,7 +141,7 @@ def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_ste
     from tqdm.auto import tqdm
 
     batch = batch or num_demos + max(2, num_demos // 10)
-    record = make_recorder(env, plan, max_steps, speed)
+    record = make_recorder(env, plan, max_steps, speed, tuple(noise))
     key = jax.random.PRNGKey(seed)
     demos, tried, succeeded = [], 0, 0
     with tqdm(total=num_demos, desc="scripted demos", disable=not progress) as bar:

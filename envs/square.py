@@ -50,6 +50,9 @@ class SquareConfig:
     # the demonstrator's (demo_plan's): where it closes on the handle, m from the nut's centre along its x axis;
     # None: the middle of the handle's part outside the ring (grasp_reach)
     grasp_reach: float | None = None
+    # the demonstrator's: its targets executed displaced by a smooth noise of these stds (m, rad) while the
+    # demos record the undisplaced ones (scripted.make_recorder's noise: DART); (0, 0) plays the plan as is
+    demo_noise: tuple[float, float] = (0.0, 0.0)
 
 
 def default_config() -> SquareConfig:
@@ -198,4 +201,4 @@ def make_demos(num_demos: int, seed: int = 0, *, cfg: SquareConfig | None = None
                progress: bool = True) -> tuple[list[dict], dict]:
     env = Square(cfg)
     return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=DEMO_MAX_STEPS,
-                               speed=speed, progress=progress)
+                               speed=speed, progress=progress, noise=env.cfg.demo_noise)

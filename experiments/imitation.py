@@ -76,6 +76,9 @@ class Args:
     grasp_reach: float | None = None
     """Square only: where the demonstrator closes on the handle, m from the nut's centre (default: the middle
     of the handle's part outside the ring, 0.0615; 0.054: the handle's centre)"""
+    demo_noise: tuple[float, float] | None = None
+    """Square only: the demonstrator executes its targets displaced by a smooth noise of these stds (m, rad),
+    recording the undisplaced ones (DART; square.SquareConfig.demo_noise), e.g. 0.01 0.17"""
     demos: int | None = None
     """demos to generate when the demo file is missing (the experiment's if unset)"""
     demo_file: str | None = None
@@ -94,10 +97,11 @@ LEGACY_NUT = dict(nut_material=(("density", "1000"),), drop_height=0.02)
 def chosen_experiment(args: Args) -> experiment.Experiment:
     task = experiment.load(args.task)
     scene = {**(LEGACY_NUT if args.legacy_nut else {}),
-             **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach})}
+             **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach}),
+             **({} if args.demo_noise is None else {"demo_noise": tuple(args.demo_noise)})}
     if scene:
         if args.task != "square":
-            raise InputError("--legacy-nut and --grasp-reach are for --task square")
+            raise InputError("--legacy-nut, --grasp-reach and --demo-noise are for --task square")
         # the changed config keys the demo file too: these demos are made and kept apart
         task = dataclasses.replace(task, make_env=lambda: square.Square(square.SquareConfig(**scene)))
     return task
@@ -162,8 +166,9 @@ FIT_STEPS = 60  # demo steps whose chunks demo_fit compares: the approach and de
 def demo_fit(policy, norms, params, demos, key: jax.Array) -> dict:
     """How closely the policy reproduces its own demos, open loop: at every exec-horizon-th step of each demo's
     first FIT_STEPS, its deterministic chunk from the demo's observation against the demo's next H actions.
-    The median position (mm) and rotation (deg) error of the chunk's actions, over all and by the object's
-    initial yaw (YAW_BINS; robomimic's object key starts with the object's position and xyzw quaternion): a
+    The median position (mm) and rotation (deg) error of the chunk's actions, over all, by the object's
+    initial yaw (YAW_BINS; robomimic's object key starts with the object's position and xyzw quaternion) and
+    by the step the chunk starts at (``starts``): a
     policy that fits its demos but fails its rollouts drifts from them; one that does not fit them underfits."""
     horizon, starts = policy.horizon, range(0, FIT_STEPS, policy.exec_horizon)
     obs, target, yaw = [], [], []
@@ -183,8 +188,11 @@ def demo_fit(policy, norms, params, demos, key: jax.Array) -> dict:
     bins = np.minimum((np.mod(yaw, 2 * np.pi) / (2 * np.pi) * YAW_BINS).astype(int), YAW_BINS - 1)
     by_yaw = lambda x: [float(np.median(x[bins == b])) if (bins == b).any() else float("nan")  # noqa: E731
                         for b in range(YAW_BINS)]
+    by_start = lambda x: np.median(x.reshape(len(demos), len(starts)), axis=0).tolist()  # noqa: E731
     return {"position_mm": float(np.median(position_mm)), "rotation_deg": float(np.median(rotation_deg)),
-            "position_mm_by_yaw": by_yaw(position_mm), "rotation_deg_by_yaw": by_yaw(rotation_deg)}
+            "position_mm_by_yaw": by_yaw(position_mm), "rotation_deg_by_yaw": by_yaw(rotation_deg),
+            "starts": list(starts), "position_mm_by_start": by_start(position_mm),
+            "rotation_deg_by_start": by_start(rotation_deg)}
 
 
 def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[str, ...] = ()) -> dict:
@@ -377,8 +385,9 @@ def table(result: dict, point: dict) -> str:
         if "demo_fit" in lane:
             fit = lane["demo_fit"]
             lines.append(f"{method} {seed}, its chunks on its demos' first {FIT_STEPS} steps: {fit['position_mm']:.1f} mm, "
-                         f"{fit['rotation_deg']:.1f} deg (median); by initial yaw (deg): "
-                         + " ".join(f"{v:.0f}" for v in fit["rotation_deg_by_yaw"]))
+                         f"{fit['rotation_deg']:.1f} deg (median); deg by initial yaw: "
+                         + " ".join(f"{v:.0f}" for v in fit["rotation_deg_by_yaw"]) + "; deg by start step "
+                         + " ".join(f"{t}: {v:.1f}" for t, v in zip(fit["starts"], fit["rotation_deg_by_start"])))
         if "grasp_offset" in lane:
             lines.append(f"{method} {seed}, median grasp offsets: " + "; ".join(
                 f"{group} " + ", ".join(f"{name} {value:.1f}" for name, value in sizes.items())

@@ -60,14 +60,17 @@ def test_rollouts_are_saved_and_drawn_beside_the_json(tmp_path):
 
 
 def test_scene_options_change_the_square_env_and_its_demo_file():
-    """--legacy-nut and --grasp-reach build Square from a changed config, whose demos go to a file of their own;
-    both are refused for another task."""
+    """--legacy-nut, --grasp-reach and --demo-noise build Square from a changed config, whose demos go to a file of
+    their own; they are refused for another task."""
     imitation = script("experiments/imitation.py")
     default = imitation.chosen_experiment(imitation.Args())
     centre = imitation.chosen_experiment(imitation.Args(grasp_reach=0.054))
     env, centre_env = default.make_env(), centre.make_env()
     assert square.grasp_reach(centre_env) == 0.054 and square.grasp_reach(env) == pytest.approx(0.0615)
     assert experiment.default_demo_file(centre, centre_env) != experiment.default_demo_file(default, env)
+    noisy = imitation.chosen_experiment(imitation.Args(demo_noise=(0.01, 0.17)))
+    assert noisy.make_env().cfg.demo_noise == (0.01, 0.17)
+    assert experiment.default_demo_file(noisy, noisy.make_env()) != experiment.default_demo_file(default, env)
     legacy = imitation.chosen_experiment(imitation.Args(legacy_nut=True, grasp_reach=0.054)).make_env()
     assert legacy.cfg.drop_height == 0.02 and legacy.cfg.grasp_reach == 0.054
     with pytest.raises(InputError, match="for --task square"):
@@ -125,3 +128,4 @@ def test_demo_fit_reads_back_a_known_error():
     off = imitation.demo_fit(ReplayPolicy(norms, [0.01, 0, 0, 0, 0, 0.1, 0]), norms, None, demos, jax.random.key(0))
     assert np.isclose(off["position_mm"], 10.0, atol=1e-3) and np.isclose(off["rotation_deg"], np.degrees(0.1), atol=0.05)
     assert len(off["rotation_deg_by_yaw"]) == imitation.YAW_BINS
+    assert off["starts"][:2] == [0, 2] and np.allclose(off["position_mm_by_start"], 10.0, atol=1e-3)

@@ -154,3 +154,47 @@ def test_lift_experiment_runs_end_to_end(tmp_path, monkeypatch):
         assert curve[-1]["env_steps"] == 2 * 4 * 2 * 8  # iterations x envs x chunks x executed actions
         assert 0.0 <= curve[-1]["success_rate"] <= 1.0
     assert results["runs"]["speedaug"][0]["final"]["diverged_chunks"] == 0
+
+
+class EchoEnv:
+    """A stand-in env whose observation is the action it last executed: what make_recorder executes, made visible."""
+
+    observation_size, action_size, time_limit = 7, 7, 50
+
+    def reset(self, key):
+        from envs.core import State
+
+        zero = jnp.float32(0.0)
+        return State(physics=None, obs=jnp.zeros(7), reward=zero, done=jnp.bool_(False), truncated=jnp.bool_(False),
+                     steps=jnp.int32(0), key=key, metrics={})
+
+    def step(self, state, action):
+        return state.replace(obs=action, steps=state.steps + 1)
+
+
+def echo_plan(key, state, speed):
+    """From home, 0.1 m along x and a 60 deg turn about z over 20 steps."""
+    home = jnp.asarray([0.0, 1.0, 0.0, 0.0])  # pointing down
+    turned = rotations.quat_mul(rotations.yaw_quat(jnp.pi / 3), home)
+    return scripted.Plan(pos=jnp.asarray([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0]]), quat=jnp.stack([home, turned]),
+                         grip=jnp.asarray([-1.0, -1.0]), arrive=jnp.asarray([0.0, 20.0]))
+
+
+def test_execution_noise_displaces_what_runs_not_what_is_recorded():
+    """make_recorder's noise (DART): the env executes the plan's targets displaced by a smooth offset of about
+    the asked size; the recorded actions are the plan's own, the same as without noise."""
+    keys = jax.random.split(jax.random.key(0), 8)
+    clean = scripted.make_recorder(EchoEnv(), echo_plan, 30)(keys)
+    noisy = scripted.make_recorder(EchoEnv(), echo_plan, 30, noise=(0.01, 0.1))(keys)
+    np.testing.assert_allclose(noisy[1], clean[1], atol=1e-6)  # recorded: the plan
+    np.testing.assert_allclose(clean[0][:, 1:], clean[1][:, :-1], atol=1e-6)  # executed = recorded without noise
+    executed, recorded = np.asarray(noisy[0][:, 1:]), np.asarray(noisy[1][:, :-1])
+    moved = np.linalg.norm(executed[..., :3] - recorded[..., :3], axis=-1)
+    assert 0.004 < moved.mean() < 0.03 and moved.max() <= 2 * 0.01 * np.sqrt(3) + 1e-6
+    turn = rotations.quat_mul(rotations.axis_angle_to_quat(jnp.asarray(executed[..., 3:6])),
+                              rotations.quat_conj(rotations.axis_angle_to_quat(jnp.asarray(recorded[..., 3:6]))))
+    yaw = np.abs(np.asarray(rotations.yaw_of(turn)))
+    assert 0.03 < yaw.mean() < 0.15 and yaw.max() <= 0.2 + 1e-4  # about world z, clipped at two stds
+    np.testing.assert_allclose(executed[..., 6], recorded[..., 6])  # the gripper command is never displaced
+    steps = np.abs(np.diff(executed[..., :3] - recorded[..., :3], axis=1)).max()
+    assert steps <= 4 * 0.01 / scripted.NOISE_KNOT_STEPS + 1e-6  # smooth: linear between knots 2 stds apart at most
