@@ -210,35 +210,54 @@ def test_compile_ahead_is_what_the_first_call_runs():
             thread.join()
 
 
-@pytest.mark.slow
-def test_compiling_ahead_changes_no_result(tmp_path, monkeypatch):
-    """The GPU path (fine-tuning's programs compiled while pre-training runs) gives the CPU path's results."""
-    monkeypatch.chdir(tmp_path)
-    task = experiment.load("maze")
-    task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=200), iterations=2)
-    runs, timings = {}, {}
-    for ahead in (False, True):
-        monkeypatch.setattr(pipeline, "compiles_ahead", lambda ahead=ahead: ahead)
-        args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=20, demos=10,
-                             out=str(tmp_path / f"ahead_{ahead}"), progress=False)
-        results = pipeline.run(task, runconfig.resolve(task, args))
-        runs[ahead], timings[ahead] = results["runs"], results["timings"]
-    np.testing.assert_equal(runs[True], runs[False])  # NaN as NaN: an evaluation without a success has no mean time
-    # the wait for the background compiles after pre-training is reported where they ran, and only there
-    assert timings[True]["compile_wait_s"] >= 0 and "compile_wait_s" not in timings[False]
-
-
-@pytest.mark.slow
-def test_every_evaluation_rolls_out_from_the_same_initial_states(tmp_path, monkeypatch):
-    """With the actor frozen (lr 0), every evaluation point gives the pre-trained point's numbers: the points
-    differ only by what fine-tuning changed, never by the initial states drawn."""
-    monkeypatch.chdir(tmp_path)
+@pytest.fixture(scope="module")
+def frozen_runs(tmp_path_factory):
+    """One tiny maze run with the actor frozen (lr 0), twice: on the CPU path and on the GPU path (fine-tuning's
+    programs compiled while pre-training runs). The second compiles nothing new (the persistent cache)."""
+    root = tmp_path_factory.mktemp("frozen")
+    cwd = os.getcwd()
+    os.chdir(root)
     task = experiment.load("maze")
     task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=400), iterations=2,
                                dppo=dataclasses.replace(task.dppo, actor_lr=0.0, num_envs=8, steps_per_iter=4, minibatch_size=64))
-    args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=40, demos=10,
-                          out=str(tmp_path / "frozen"), progress=False)
-    curve = pipeline.run(task, runconfig.resolve(task, args))["runs"]["noaccel"][0]["curve"]
+    runs = {}
+    try:
+        with pytest.MonkeyPatch.context() as patch:
+            for ahead in (False, True):
+                patch.setattr(pipeline, "compiles_ahead", lambda ahead=ahead: ahead)
+                args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=40, demos=10,
+                                      out=str(root / f"ahead_{ahead}"), progress=False)
+                runs[ahead] = pipeline.run(task, runconfig.resolve(task, args))
+    finally:
+        os.chdir(cwd)
+    return root, runs
+
+
+def log_rows(path) -> list[dict]:
+    """log.csv's rows less the wall clock."""
+    import csv
+
+    with open(path) as f:
+        return [{k: v for k, v in row.items() if not k.endswith("_s")} for row in csv.DictReader(f)]
+
+
+@pytest.mark.slow
+def test_compiling_ahead_changes_no_result(frozen_runs):
+    """The GPU path gives the CPU path's results: the evaluations and every logged loss and diagnostic of the
+    fine-tuning iterations (the critic learns and the actor's losses are computed, though its lr is 0)."""
+    root, frozen_runs = frozen_runs
+    np.testing.assert_equal(frozen_runs[True]["runs"], frozen_runs[False]["runs"])  # NaN as NaN
+    rows = log_rows(root / "ahead_True" / "log.csv")
+    assert rows == log_rows(root / "ahead_False" / "log.csv") and rows and rows[-1]["losses/v"] != ""
+    # the wait for the background compiles after pre-training is reported where they ran, and only there
+    assert frozen_runs[True]["timings"]["compile_wait_s"] >= 0 and "compile_wait_s" not in frozen_runs[False]["timings"]
+
+
+@pytest.mark.slow
+def test_every_evaluation_rolls_out_from_the_same_initial_states(frozen_runs):
+    """With the actor frozen, every evaluation point gives the pre-trained point's numbers: the points differ
+    only by what fine-tuning changed, never by the initial states drawn."""
+    curve = frozen_runs[1][False]["runs"]["noaccel"][0]["curve"]
     assert 0.0 < curve[0]["success_rate"] < 1.0  # some initial states succeed and some fail: the test can tell
     assert [(p["success_rate"], p["execution_time"]) for p in curve] == [(curve[0]["success_rate"],
                                                                           curve[0]["execution_time"])] * 3
