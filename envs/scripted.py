@@ -92,7 +92,8 @@ def displaced(action: jax.Array, offset: jax.Array) -> jax.Array:
     return jnp.concatenate([action[:3] + offset[:3], rotations.quat_to_axis_angle(quat), action[6:]])
 
 
-def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, noise: tuple[float, float] = (0.0, 0.0)):
+def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, noise: tuple[float, float] = (0.0, 0.0),
+                  noise_until: int | None = None):
     """A jitted ``record(keys (N,), *plan_args (N, ...)) -> (obs (N, T, Do), actions (N, T, A), success (N,),
     length (N,))``.
 
@@ -102,7 +103,9 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
     ``noise`` (position m, turn rad; Panda actions): the robot executes the plan's targets ``displaced`` by
     ``execution_noise`` while the recorded actions stay the plan's, so that the demos also show the way back to
     the plan from beside it (DART, Laskey et al. 2017): a policy imitating them learns to correct its own
-    drift instead of meeting states no demo visited.
+    drift instead of meeting states no demo visited. With ``noise_until`` (a waypoint of the plan) the noise
+    fades out over the NOISE_KNOT_STEPS before the plan reaches it and stays off after, so that what needs
+    millimetres (a grasp) is done as planned.
     """
 
     def one(key: jax.Array, *plan_args):
@@ -114,7 +117,11 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
         def tick(carry, t):
             state, finished = carry
             action = target_at(p, t.astype(jnp.float32) + 1.0)  # where the robot should be after this step
-            executed = action if noise == (0.0, 0.0) else displaced(action, offsets[t])
+            if noise == (0.0, 0.0):
+                executed = action
+            else:
+                fade = 1.0 if noise_until is None else jnp.clip((p.arrive[noise_until] - t) / NOISE_KNOT_STEPS, 0.0, 1.0)
+                executed = displaced(action, fade * offsets[t])
             stepped = env.step(state, executed)
             state = jax.tree.map(lambda a, b: jnp.where(finished, a, b), state, stepped)
             return (state, finished | stepped.done), (state.obs, action, finished)
@@ -130,9 +137,10 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
 
 def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_steps: int = 120,
                batch: int | None = None, speed: float = 1.0, progress: bool = True,
-               min_success: float = 0.5, noise: tuple[float, float] = (0.0, 0.0)) -> tuple[list[dict], dict]:
+               min_success: float = 0.5, noise: tuple[float, float] = (0.0, 0.0),
+               noise_until: int | None = None) -> tuple[list[dict], dict]:
     """``num_demos`` successful demos [{"obs": (T, Do), "actions": (T, A)}] and the demonstrator's statistics;
-    ``noise``: ``make_recorder``'s.
+    ``noise``, ``noise_until``: ``make_recorder``'s.
 
     Episodes are recorded ``batch`` at a time (default: all demos and a 10 % margin in one vmapped call).
     Failed episodes are discarded (success-filtered demos, as robomimic's); a demonstrator that fails more
@@ -141,7 +149,7 @@ def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_ste
     from tqdm.auto import tqdm
 
     batch = batch or num_demos + max(2, num_demos // 10)
-    record = make_recorder(env, plan, max_steps, speed, tuple(noise))
+    record = make_recorder(env, plan, max_steps, speed, tuple(noise), noise_until)
     key = jax.random.PRNGKey(seed)
     demos, tried, succeeded = [], 0, 0
     with tqdm(total=num_demos, desc="scripted demos", disable=not progress) as bar:

@@ -120,8 +120,7 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
     def chunk(carry, key):
         state, ended, success, length = carry
         pos = jax.vmap(lambda p: env.object_pose(p)[0])(state.physics)
-        # the hand against the demonstrator's grasp, and whether the gripper has begun to close
-        closing = state.physics.grip > CLOSING
+        closing = state.physics.grip > CLOSING  # whether the gripper has begun to close
         before = state.physics
         state, step = act_and_step(policy, env, norms, params, params, state, key, deterministic=True)
         if phased is None:

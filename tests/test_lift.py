@@ -198,3 +198,11 @@ def test_execution_noise_displaces_what_runs_not_what_is_recorded():
     np.testing.assert_allclose(executed[..., 6], recorded[..., 6])  # the gripper command is never displaced
     steps = np.abs(np.diff(executed[..., :3] - recorded[..., :3], axis=1)).max()
     assert steps <= 4 * 0.01 / scripted.NOISE_KNOT_STEPS + 1e-6  # smooth: linear between knots 2 stds apart at most
+
+
+def test_execution_noise_fades_out_before_the_waypoint_it_ends_at():
+    """noise_until: full until NOISE_KNOT_STEPS before the plan reaches that waypoint (step 20 here), none after."""
+    keys = jax.random.split(jax.random.key(1), 4)
+    obs, actions, _, _ = scripted.make_recorder(EchoEnv(), echo_plan, 30, noise=(0.01, 0.1), noise_until=1)(keys)
+    moved = np.linalg.norm(np.asarray(obs[:, 1:, :3] - actions[:, :-1, :3]), axis=-1)  # step t's displacement
+    assert moved[:, :10].mean() > 0.004 and np.allclose(moved[:, 20:], 0.0, atol=1e-6)
