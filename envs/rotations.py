@@ -91,6 +91,11 @@ def xyzw_to_wxyz(q: jax.Array) -> jax.Array:
     return jnp.concatenate([q[..., 3:], q[..., :3]], axis=-1)
 
 
+def angle_between(a: jax.Array, b: jax.Array) -> jax.Array:
+    """The angle (rad, in [0, pi]) of the rotation from quaternion ``a`` to ``b`` (..., 4), either sign of either."""
+    return 2.0 * jnp.arccos(jnp.clip(jnp.abs(jnp.sum(a * b, axis=-1)), 0.0, 1.0))
+
+
 def orientation_error(target: jax.Array, current: jax.Array) -> jax.Array:
     """robosuite's OSC orientation error between rotation matrices (3, 3): half the sum of column cross products."""
     return 0.5 * jnp.sum(jnp.cross(current.T, target.T), axis=0)

@@ -112,14 +112,14 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
         reset_key, plan_key = jax.random.split(key)
         state = env.reset(reset_key)
         p = plan(plan_key, state, speed, *plan_args)
-        offsets = execution_noise(jax.random.fold_in(plan_key, 1), max_steps, noise)
+        noisy = noise != (0.0, 0.0)
+        offsets = execution_noise(jax.random.fold_in(plan_key, 1), max_steps, noise) if noisy else None
 
         def tick(carry, t):
             state, finished = carry
             action = target_at(p, t.astype(jnp.float32) + 1.0)  # where the robot should be after this step
-            if noise == (0.0, 0.0):
-                executed = action
-            else:
+            executed = action
+            if noisy:
                 fade = 1.0 if noise_until is None else jnp.clip((p.arrive[noise_until] - t) / NOISE_KNOT_STEPS, 0.0, 1.0)
                 executed = displaced(action, fade * offsets[t])
             stepped = env.step(state, executed)

@@ -127,6 +127,12 @@ def grasp_reach(env: Square) -> float:
     return float((ring.pos[0] + ring.size[0] + handle.pos[0] + handle.size[0]) / 2)
 
 
+def handle_axes(nut_yaw: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """World directions (3,) along the nut's handle (its x axis) and across it, for a nut lying flat at ``nut_yaw``:
+    the frame of demo_plan's grasp and of grasp_offset."""
+    return (jnp.stack([jnp.cos(nut_yaw), jnp.sin(nut_yaw), 0.0]), jnp.stack([-jnp.sin(nut_yaw), jnp.cos(nut_yaw), 0.0]))
+
+
 def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
               grasp_error: jax.Array | None = None) -> scripted.Plan:
     """Handle, grasp, lift over the peg's top, carry the ring over the peg (turned square to it), lower, open.
@@ -148,8 +154,7 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
     nut_pos, nut_quat = env.object_pose(physics)
     nut_yaw = rotations.yaw_of(nut_quat)
     reach = grasp_reach(env)
-    along = jnp.stack([jnp.cos(nut_yaw), jnp.sin(nut_yaw), 0.0])
-    across = jnp.stack([-jnp.sin(nut_yaw), jnp.cos(nut_yaw), 0.0])
+    along, across = handle_axes(nut_yaw)
     handle = nut_pos + (reach + error[0]) * along + error[1] * across
     # close across the handle (along the nut's y axis); the gripper is symmetric under half turns
     grasp_turn = env.robot.grasp_turn(nut_yaw + jnp.pi / 2, jnp.pi)
@@ -188,8 +193,7 @@ def grasp_offset(env: Square, physics: PandaPhysics, target: jax.Array | None = 
     action ``target`` (7,), the pose it commands instead of the hand's."""
     nut_pos, nut_quat = env.object_pose(physics)
     yaw = rotations.yaw_of(nut_quat)
-    along = jnp.stack([jnp.cos(yaw), jnp.sin(yaw), 0.0])
-    across = jnp.stack([-jnp.sin(yaw), jnp.cos(yaw), 0.0])
+    along, across = handle_axes(yaw)
     if target is None:
         hand, rotation = env.robot.eef_pos(physics), rotations.quat_to_mat(env.robot.eef_quat(physics))
     else:

@@ -159,6 +159,13 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
     return out
 
 
+def by_yaw(values: np.ndarray, yaw: np.ndarray, reduce) -> list[float]:
+    """``reduce`` (e.g. np.mean) of ``values`` (E,) over each of YAW_BINS equal bins of ``yaw`` (E, rad); NaN
+    where no value falls in a bin."""
+    bins = np.minimum((np.mod(yaw, 2 * np.pi) / (2 * np.pi) * YAW_BINS).astype(int), YAW_BINS - 1)
+    return [float(reduce(values[bins == b])) if (bins == b).any() else float("nan") for b in range(YAW_BINS)]
+
+
 FIT_STEPS = 60  # demo steps whose chunks demo_fit compares: the approach and descent to the grasp
 
 
@@ -180,16 +187,14 @@ def demo_fit(policy, norms, params, demos, key: jax.Array) -> dict:
     chunk, _ = policy.act(params, params, norms.obs.normalise(jnp.asarray(np.stack(obs))), key, deterministic=True)
     actions, target = norms.action.denormalise(chunk), jnp.asarray(np.stack(target))
     position_mm = 1000 * jnp.linalg.norm(actions[..., :3] - target[..., :3], axis=-1).mean(axis=-1)
-    dot = jnp.abs(jnp.sum(rotations.axis_angle_to_quat(actions[..., 3:6]) * rotations.axis_angle_to_quat(target[..., 3:6]),
-                          axis=-1))
-    rotation_deg = jnp.degrees(2 * jnp.arccos(jnp.clip(dot, 0.0, 1.0))).mean(axis=-1)
-    position_mm, rotation_deg = np.asarray(position_mm), np.asarray(rotation_deg)
-    bins = np.minimum((np.mod(yaw, 2 * np.pi) / (2 * np.pi) * YAW_BINS).astype(int), YAW_BINS - 1)
-    by_yaw = lambda x: [float(np.median(x[bins == b])) if (bins == b).any() else float("nan")  # noqa: E731
-                        for b in range(YAW_BINS)]
+    rotation = rotations.angle_between(rotations.axis_angle_to_quat(actions[..., 3:6]),
+                                       rotations.axis_angle_to_quat(target[..., 3:6]))
+    position_mm, rotation_deg = np.asarray(position_mm), np.degrees(np.asarray(rotation.mean(axis=-1)))
+    yaw = np.asarray(yaw)
     by_start = lambda x: np.median(x.reshape(len(demos), len(starts)), axis=0).tolist()  # noqa: E731
     return {"position_mm": float(np.median(position_mm)), "rotation_deg": float(np.median(rotation_deg)),
-            "position_mm_by_yaw": by_yaw(position_mm), "rotation_deg_by_yaw": by_yaw(rotation_deg),
+            "position_mm_by_yaw": by_yaw(position_mm, yaw, np.median),
+            "rotation_deg_by_yaw": by_yaw(rotation_deg, yaw, np.median),
             "starts": list(starts), "position_mm_by_start": by_start(position_mm),
             "rotation_deg_by_start": by_start(rotation_deg)}
 
@@ -198,40 +203,39 @@ def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[s
     """One lane's numbers from its ``rollouts`` (NumPy arrays): success, execution time, success by initial yaw
     and, for a phased task, the phases reached and how the failures ended (never lifted, dropped, still held)
     with the median closest approach (cm) of the failures that lifted and how far (cm, median) those that
-    never lifted moved the object; with ``offset_names`` (the task's GRASP_OFFSET) the median size of each
+    never lifted moved the object; with ``offset_names`` too (the task's GRASP_OFFSET) the median size of each
     grasp offset (mm, a turn in deg) of the successes and of the failures that never lifted, and the share of
     rollouts that never closed the gripper."""
-    success, length, yaw = rollout["success"], rollout["length"], rollout["yaw"]
-    bins = np.minimum((yaw / (2 * np.pi) * YAW_BINS).astype(int), YAW_BINS - 1)
+    success, length = rollout["success"], rollout["length"]
     out = {"success_rate": float(success.mean()),
            "execution_time": float(length[success].mean()) if success.any() else float("nan"),
-           "success_by_yaw": [float(success[bins == b].mean()) if (bins == b).any() else float("nan")
-                              for b in range(YAW_BINS)]}
+           "success_by_yaw": by_yaw(success, rollout["yaw"], np.mean)}
     if phase_names:
         reached, held = rollout["reached"], rollout["lifted_at_end"]
         out["phases"] = {name: float(reached[:, i].mean()) for i, name in enumerate(phase_names)}
         failed = ~success
-        out["failures"] = {"never lifted": float((failed & ~reached[:, 0]).mean()),
+        never_lifted = failed & ~reached[:, 0]
+        out["failures"] = {"never lifted": float(never_lifted.mean()),
                            "dropped": float((failed & reached[:, 0] & ~held).mean()),
                            "held to the end": float((failed & held).mean())}
         approach = rollout["closest"][failed & reached[:, 0]]
         out["failed_closest_cm"] = float(np.median(approach) * 100) if approach.size else float("nan")
         # how far the grasps that never lifted moved the object: ~0 never touched it, cm pushed it aside
-        unlifted = np.flatnonzero(failed & ~reached[:, 0])
+        unlifted = np.flatnonzero(never_lifted)
         if unlifted.size and rollout["paths"].shape[1] > 1:
             paths, last = rollout["paths"][unlifted], rollout["alive"][unlifted].sum(axis=1) - 1
             landed = paths[:, 1, :2]  # after the first chunk: the object has come to rest from its reset
             moved = np.linalg.norm(paths[np.arange(unlifted.size), last, :2] - landed, axis=-1)
             out["unlifted_moved_cm"] = float(np.median(moved) * 100)
-    if offset_names:
-        offset = rollout["grasp_offset"]
-        closed = ~np.isnan(offset[:, 0])
-        size = np.abs(offset) * np.asarray([np.degrees(1.0) if n == "turn" else 1000.0 for n in offset_names])
-        out["grasp_offset"] = {
-            group: {f"{n} {'deg' if n == 'turn' else 'mm'}": float(np.median(size[members & closed, i]))
-                    if (members & closed).any() else float("nan") for i, n in enumerate(offset_names)}
-            for group, members in (("succeeded", success), ("never lifted", ~success & ~rollout["reached"][:, 0]))}
-        out["never_closed"] = float((~closed).mean())
+        if offset_names:
+            offset = rollout["grasp_offset"]
+            closed = ~np.isnan(offset[:, 0])
+            size = np.abs(offset) * np.asarray([np.degrees(1.0) if n == "turn" else 1000.0 for n in offset_names])
+            out["grasp_offset"] = {
+                group: {f"{n} {'deg' if n == 'turn' else 'mm'}": float(np.median(size[members & closed, i]))
+                        if (members & closed).any() else float("nan") for i, n in enumerate(offset_names)}
+                for group, members in (("succeeded", success), ("never lifted", never_lifted))}
+            out["never_closed"] = float((~closed).mean())
     return out
 
 

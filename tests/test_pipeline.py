@@ -213,23 +213,19 @@ def test_compile_ahead_is_what_the_first_call_runs():
 @pytest.fixture(scope="module")
 def frozen_runs(tmp_path_factory):
     """One tiny maze run with the actor frozen (lr 0), twice: on the CPU path and on the GPU path (fine-tuning's
-    programs compiled while pre-training runs). The second compiles nothing new (the persistent cache)."""
+    programs compiled while pre-training runs)."""
     root = tmp_path_factory.mktemp("frozen")
-    cwd = os.getcwd()
-    os.chdir(root)
     task = experiment.load("maze")
     task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=400), iterations=2,
                                dppo=dataclasses.replace(task.dppo, actor_lr=0.0, num_envs=8, steps_per_iter=4, minibatch_size=64))
     runs = {}
-    try:
-        with pytest.MonkeyPatch.context() as patch:
-            for ahead in (False, True):
-                patch.setattr(pipeline, "compiles_ahead", lambda ahead=ahead: ahead)
-                args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=40, demos=10,
-                                      out=str(root / f"ahead_{ahead}"), progress=False)
-                runs[ahead] = pipeline.run(task, runconfig.resolve(task, args))
-    finally:
-        os.chdir(cwd)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(root)  # the default demo file goes under ./runs/demos
+        for ahead in (False, True):
+            patch.setattr(pipeline, "compiles_ahead", lambda ahead=ahead: ahead)
+            args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=1, eval_episodes=40, demos=10,
+                                  out=str(root / f"ahead_{ahead}"), progress=False)
+            runs[ahead] = pipeline.run(task, runconfig.resolve(task, args))
     return root, runs
 
 
