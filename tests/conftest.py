@@ -23,19 +23,6 @@ def pytest_collection_modifyitems(items):
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's tests keep their order
 
 
-def script(relative_path: str):
-    """A script of the repository as a module, e.g. script("benchmarks/run.py")."""
-    import importlib.util
-    import sys
-
-    path = os.path.join(ROOT, relative_path)
-    spec = importlib.util.spec_from_file_location(os.path.splitext(os.path.basename(path))[0], path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
-
 def success_with_object_at(env, states):
     """A jitted ``f(xyz) -> (N,) bool``: a Panda task's success with its object moved (upright) to xyz in every state."""
     import jax

@@ -7,12 +7,12 @@ import types
 
 import jax.numpy as jnp
 import pytest
-from conftest import script
+
+from benchmarks import run as bench
 
 
 @pytest.mark.slow
 def test_maze_benchmark_writes_json_and_plot(tmp_path, capsys):
-    bench = script("benchmarks/run.py")
     out = tmp_path / "bench.json"
     bench.main(["--tasks", "maze", "--envs", "8", "16", "--denoisers", "mlp", "--out", str(out)])
     maze = json.load(open(out))["tasks"]["maze"]
@@ -36,7 +36,6 @@ def test_physics_options_reach_the_benchmarked_scene():
 
     from sajax import experiment
 
-    bench = script("benchmarks/run.py")
     (key, measure, _), = bench.parts("square", experiment.load("square"), ["raw", "dppo", "pretrain"], ["mlp"], [16],
                                      max_contact_points=32, timestep=0.005)
     env = measure.args[0]
@@ -51,7 +50,6 @@ def test_impl_option_reaches_the_benchmarked_scene():
     """--impl warp builds each robot task's env on MuJoCo Warp, with contact slots for the largest env count."""
     from sajax import experiment
 
-    bench = script("benchmarks/run.py")
     (_, measure, _), = bench.parts("square", experiment.load("square"), ["dppo", "pretrain"], ["mlp"], [2, 4],
                                    impl="warp")
     backend = measure.args[0].robot.backend
@@ -65,7 +63,6 @@ DPPO_ROW = {"envs": 8, "env_steps_per_s": 100.0, "iteration_s": 1.0, "rollout_s"
 def test_warp_graphs_counts_what_warp_holds_and_timed_reports_the_captures_per_warm_call(monkeypatch):
     """The benchmark's check that MuJoCo Warp replays its CUDA graphs instead of capturing one every call (no
     CUDA here: Warp's call registry and the count are stand-ins)."""
-    bench = script("benchmarks/run.py")
     monkeypatch.delitem(sys.modules, "warp._src.jax.ffi", raising=False)
     assert bench.warp_graphs() is None
     *_, graphs = bench.timed(lambda x: x + 1, jnp.zeros(()), repeats=2, warp=True)

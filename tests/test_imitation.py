@@ -5,10 +5,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import script
 
 import sajax  # noqa: F401
 from envs import square
+from experiments import imitation
 from sajax import data, experiment
 from sajax.errors import InputError
 
@@ -26,7 +26,6 @@ def rollout():
 
 
 def test_summarise_counts_phases_failures_and_success_by_initial_yaw():
-    imitation = script("experiments/imitation.py")
     out = imitation.summarise(rollout(), ("lifted", "placed"))
     assert out["success_rate"] == 0.25 and out["execution_time"] == 100
     assert out["phases"] == {"lifted": 0.75, "placed": 0.5}
@@ -50,7 +49,6 @@ def test_summarise_counts_phases_failures_and_success_by_initial_yaw():
 
 
 def test_rollouts_are_saved_and_drawn_beside_the_json(tmp_path):
-    imitation = script("experiments/imitation.py")
     lanes = {k: np.stack([v, v]) for k, v in rollout().items()}  # two lanes
     result = {"lanes": [["speedaug", 0], ["noaccel", 0]]}
     imitation.save_paths(str(tmp_path / "run.json"), result, lanes, ((0.2, 0.07), (0.26, 0.13)))
@@ -62,7 +60,6 @@ def test_rollouts_are_saved_and_drawn_beside_the_json(tmp_path):
 def test_scene_options_change_the_square_env_and_its_demo_file():
     """--legacy-nut, --grasp-reach and --demo-noise build Square from a changed config, whose demos go to a file of
     their own; they are refused for another task."""
-    imitation = script("experiments/imitation.py")
     default = imitation.chosen_experiment(imitation.Args())
     centre = imitation.chosen_experiment(imitation.Args(grasp_reach=0.054))
     env, centre_env = default.make_env(), centre.make_env()
@@ -80,7 +77,6 @@ def test_scene_options_change_the_square_env_and_its_demo_file():
 def test_params_round_trip_and_refuse_another_runs(tmp_path):
     """<out>_params.msgpack (--params) gives back the lanes' params it saved; a file of other shapes or no params
     file at all is refused with the reason."""
-    imitation = script("experiments/imitation.py")
     params = {"dense": {"kernel": np.arange(6, dtype=np.float32).reshape(2, 3), "bias": np.ones(3, np.float32)}}
     out = str(tmp_path / "run.json")
     imitation.save_params(out, 1500, params)
@@ -116,7 +112,6 @@ class ReplayPolicy:
 def test_demo_fit_reads_back_a_known_error():
     """demo_fit compares the policy's chunks on its demos' observations with the demos' actions: a policy that
     replays them exactly scores 0 mm and 0 deg, one off by 10 mm in x and turned 0.1 rad scores that."""
-    imitation = script("experiments/imitation.py")
     rng = np.random.default_rng(0)
     demos = []
     for _ in range(6):  # one constant action per demo, and the obs is that action (its [3:7] read as a quaternion)

@@ -4,14 +4,9 @@ the log of a run that stopped before writing results.json."""
 import json
 import os
 
-from conftest import script
-
+from experiments import report as report_script
 from sajax import report
 from sajax.pipeline import LOG_FIELDS
-
-
-def report_module():
-    return script("experiments/report.py")
 
 
 def point(steps, failed, success, time, path=5.0):
@@ -30,7 +25,7 @@ def test_table_from_two_runs(tmp_path):
     fake_run(tmp_path / "a", "noaccel", [[point(0, 0, 1.0, 20.0), point(1000, 3, 1.0, 12.0)],
                                           [point(0, 0, 1.0, 20.0), point(1000, 5, 0.9, 9.0)]])
     fake_run(tmp_path / "b", "speedaug", [[point(0, 0, 0.96, 10.0, 4.0), point(1000, 1, 1.0, 8.0, 4.0)]])
-    text = report_module().main([str(tmp_path / "a"), str(tmp_path / "b" / "results.json"),
+    text = report_script.main([str(tmp_path / "a"), str(tmp_path / "b" / "results.json"),
                                  "--goals", "0.95,1.5", "0.95,2", "0.99,3", "--out", str(tmp_path / "out")])
     rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]] for line in text.splitlines()
             if line.startswith("| ") and "method" not in line}
@@ -52,7 +47,7 @@ def test_table_from_an_unfinished_run(tmp_path):
                              "speedaug": [(0, 0, 0.99, 34.0), (3200, 4, 1.0, 24.0)]}.items()
             for steps, failed, success, time in curve]
     report.write_csv(str(run / "log.csv"), rows, LOG_FIELDS)
-    text = report_module().main([str(run), "--goals", "0.99,2", "--out", str(tmp_path / "out")])
+    text = report_script.main([str(run), "--goals", "0.99,2", "--out", str(tmp_path / "out")])
     assert "pre-trained No-Accel execution time 50.00" in text
     cells = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:4]] for line in text.splitlines()
              if line.startswith("| ") and "method" not in line}

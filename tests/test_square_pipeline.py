@@ -9,6 +9,7 @@ import pytest
 
 import sajax  # noqa: F401
 from envs import panda, square
+from experiments import square_stages
 
 
 @pytest.fixture(scope="module")
@@ -33,10 +34,7 @@ def test_square_experiment_smoke(tmp_path, monkeypatch):
     for demo in demos:
         assert np.abs(np.diff(demo["actions"][:, :6], axis=0)).max() < 0.3  # smooth targets, no axis-angle flips
     # square_stages.py reads the run back from its config.json and pre-training checkpoint alone
-    from conftest import script
-
-    lanes, env, policy, params, _, steps = script("experiments/square_stages.py").pretrained_lanes(str(tmp_path / "out"),
-                                                                                                 None)
+    lanes, env, policy, params, _, steps = square_stages.pretrained_lanes(str(tmp_path / "out"), None)
     assert lanes == [("speedaug", 0), ("noaccel", 0)] and steps == 100 and env.time_limit == 40
     assert jax.tree.leaves(params)[0].shape[0] == 2 and policy.denoiser == "mlp"
 
@@ -45,10 +43,7 @@ def test_square_experiment_smoke(tmp_path, monkeypatch):
 def test_demonstrator_stages_are_nested(env):
     """experiments/square_stages.py --demonstrator: each stage is reached by no more episodes than the one before,
     and at its demo pace the demonstrator gets through all of them (the demos themselves: the smoke test above)."""
-    from conftest import script
-
-    stages = script("experiments/square_stages.py")
     # few episodes: on CPU the recorder's 260 steps cost seconds per episode (plus 15 s compiling)
-    reached = stages.demonstrator_stages(env, 1.0, 4, jax.random.key(0))
-    values = [reached[name] for name in stages.STAGES]
+    reached = square_stages.demonstrator_stages(env, 1.0, 4, jax.random.key(0))
+    values = [reached[name] for name in square_stages.STAGES]
     assert values == sorted(values, reverse=True) and values[-1] > 0, reached
