@@ -137,17 +137,19 @@ def sample_chain(denoise: Denoiser, frozen_params: Any, finetuned_params: Any, s
 
 
 def step_log_prob(denoise: Denoiser, params: Any, schedule: Schedule, obs: jax.Array, x_prev: jax.Array,
-                  x_next: jax.Array, t: jax.Array, *, min_std: float, exec_horizon: int) -> jax.Array:
+                  x_next: jax.Array, t: jax.Array, *, min_std: float, exec_horizon: int, clip: bool = True) -> jax.Array:
     """log N(x_next; mu(x_prev, t), max(std_t, min_std)^2) per sample (B,).
 
-    Per element clipped to [-5, 2], then averaged over the executed steps and action dimensions
-    (DPPO: the mean keeps the scale independent of H and A).
+    Per element clipped to [-5, 2] (DPPO's ratio; ``clip=False`` for a likelihood to maximise, whose gradient
+    the clip would cut where the fit is worst), then averaged over the first ``exec_horizon`` steps and the
+    action dimensions (DPPO: the mean keeps the scale independent of H and A).
     """
     mean, std = posterior_mean_std(schedule, x_prev, t, denoise(params, x_prev, t, obs))
     std = jnp.maximum(std, min_std)
     log_prob = -0.5 * ((x_next - mean) / std) ** 2 - jnp.log(std) - 0.5 * math.log(2.0 * math.pi)
-    log_prob = jnp.clip(log_prob, *LOG_PROB_CLIP)[:, :exec_horizon]
-    return log_prob.mean(axis=(-2, -1))
+    if clip:
+        log_prob = jnp.clip(log_prob, *LOG_PROB_CLIP)
+    return log_prob[:, :exec_horizon].mean(axis=(-2, -1))
 
 
 def chain_log_prob(denoise: Denoiser, params: Any, schedule: Schedule, obs: jax.Array, chain: jax.Array, *,

@@ -26,7 +26,7 @@ from sajax.data import Normalisers
 from sajax.errors import InputError
 from sajax.networks import Critic
 from sajax.policy import PolicySpec
-from sajax.rollout import Transition, collect
+from sajax.rollout import Transition, collect, counted, train_metrics
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,25 +119,10 @@ def make_finetune(cfg: DPPOConfig, policy: PolicySpec, env: Env, norms: Normalis
         order = order[:, : num_minibatches * cfg.minibatch_size].reshape(-1, cfg.minibatch_size)
         (params, opt_state), metrics = jax.lax.scan(minibatch, (state.params, state.opt_state), order)
 
-        ended = traj.done | traj.truncated
-        successes = traj.done.sum()
-        new_steps = traj.env_steps.sum()
-        state = state.replace(params=params, opt_state=opt_state, env_state=env_state, key=key,
-                              iteration=state.iteration + 1, env_steps=state.env_steps + new_steps,
-                              episodes=state.episodes + ended.sum(),
-                              failed_episodes=state.failed_episodes + traj.truncated.sum(),
-                              diverged_chunks=state.diverged_chunks + traj.diverged.sum())
-        metrics = jax.tree.map(jnp.mean, metrics)
-        metrics.update({
-            "train/episodes": ended.sum(),
-            "train/success_rate": successes / jnp.maximum(ended.sum(), 1),
-            "train/episode_length": (traj.episode_length * traj.done).sum() / jnp.maximum(successes, 1),
-            "train/env_steps": state.env_steps,
-            "train/failed_episodes": state.failed_episodes,
-            "train/diverged_chunks": state.diverged_chunks,
-            "train/updates_per_env_step": num_minibatches * cfg.epochs / jnp.maximum(new_steps, 1),
-            "train/chunk_reward": traj.reward.mean(),
-        })
+        state = counted(state.replace(params=params, opt_state=opt_state, env_state=env_state, key=key,
+                                      iteration=state.iteration + 1), traj)
+        metrics = {**jax.tree.map(jnp.mean, metrics), **train_metrics(state, traj),
+                   "train/updates_per_env_step": num_minibatches * cfg.epochs / jnp.maximum(traj.env_steps.sum(), 1)}
         return state, metrics
 
     return init, iterate

@@ -24,10 +24,11 @@ import optax
 from flax import struct
 
 from envs.core import Env, State
+from sajax import replay
 from sajax.data import Normalisers
 from sajax.networks import mish
 from sajax.policy import PolicySpec
-from sajax.rollout import Transition, collect
+from sajax.rollout import Transition, collect, counted
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,14 +67,14 @@ class DistributionalQ(nn.Module):
 
 
 @struct.dataclass
-class Replay:
-    obs: jax.Array  # (C, Do)
-    action: jax.Array  # (C,) tempo index
-    ret: jax.Array  # (C,) k-step discounted reward
-    discount: jax.Array  # (C,) gamma^j of the bootstrap, 0 after a success
-    next_obs: jax.Array  # (C, Do)
-    size: jax.Array
-    pointer: jax.Array
+class TempoStep:
+    """One replay row."""
+
+    obs: jax.Array  # (Do,)
+    action: jax.Array  # () tempo index
+    ret: jax.Array  # () k-step discounted reward
+    discount: jax.Array  # () gamma^j of the bootstrap, 0 after a success
+    next_obs: jax.Array  # (Do,)
 
 
 @struct.dataclass
@@ -82,7 +83,7 @@ class SpeedTuningState:
     params: Any
     target_params: Any
     opt_state: Any
-    replay: Replay
+    replay: replay.Replay  # of TempoStep rows
     env_state: State
     key: jax.Array
     iteration: jax.Array
@@ -131,18 +132,17 @@ def make_speedtuning(cfg: SpeedTuningConfig, policy: PolicySpec, env: Env, norms
     def init(key: jax.Array, policy_params: Any) -> SpeedTuningState:
         key_q, key_env, key = jax.random.split(key, 3)
         params = q.init(key_q, jnp.zeros((1, policy.obs_dim)))
-        zeros = lambda *shape, dtype=jnp.float32: jnp.zeros((cfg.capacity, *shape), dtype)  # noqa: E731
-        replay = Replay(obs=zeros(policy.obs_dim), action=zeros(dtype=jnp.int32), ret=zeros(), discount=zeros(),
-                        next_obs=zeros(policy.obs_dim), size=jnp.int32(0), pointer=jnp.int32(0))
+        obs = jnp.zeros(policy.obs_dim)
+        row = TempoStep(obs=obs, action=jnp.int32(0), ret=jnp.float32(0), discount=jnp.float32(0), next_obs=obs)
         zero = jnp.int32(0)
         return SpeedTuningState(policy_params=policy_params, params=params, target_params=params,
-                                opt_state=optimiser.init(params), replay=replay,
+                                opt_state=optimiser.init(params), replay=replay.empty(row, cfg.capacity),
                                 env_state=jax.vmap(env.reset)(jax.random.split(key_env, cfg.num_envs)), key=key,
                                 iteration=zero, env_steps=zero, episodes=zero, failed_episodes=zero,
                                 diverged_chunks=zero)
 
-    def loss_fn(params, target_params, batch):
-        obs, action, ret, discount, next_obs = batch
+    def loss_fn(params, target_params, batch: TempoStep):
+        obs, action, ret, discount, next_obs = batch.obs, batch.action, batch.ret, batch.discount, batch.next_obs
         next_action = jnp.argmax(q_mean(params, next_obs), axis=-1)  # double DQN: online picks, target values
         next_probs = jax.nn.softmax(q.apply(target_params, next_obs), axis=-1)
         next_probs = jnp.take_along_axis(next_probs, next_action[:, None, None], axis=1)[:, 0]  # (B, Z)
@@ -172,20 +172,13 @@ def make_speedtuning(cfg: SpeedTuningConfig, policy: PolicySpec, env: Env, norms
         ret, discount, next_obs = k_step_targets(traj, cfg.backup_steps, cfg.gamma)
         action = jnp.argmin(jnp.abs(traj.tempo[..., None] - tempos), axis=-1)
         flat = lambda x: x.reshape((-1,) + x.shape[2:])  # noqa: E731
-        rows = (state.replay.pointer + jnp.arange(traj.reward.size)) % cfg.capacity
-        replay = state.replay.replace(
-            obs=state.replay.obs.at[rows].set(flat(traj.obs)), action=state.replay.action.at[rows].set(flat(action)),
-            ret=state.replay.ret.at[rows].set(flat(ret)), discount=state.replay.discount.at[rows].set(flat(discount)),
-            next_obs=state.replay.next_obs.at[rows].set(flat(next_obs)),
-            size=jnp.minimum(state.replay.size + traj.reward.size, cfg.capacity),
-            pointer=(state.replay.pointer + traj.reward.size) % cfg.capacity)
+        buffer = replay.add(state.replay, jax.tree.map(flat, TempoStep(obs=traj.obs, action=action, ret=ret,
+                                                                        discount=discount, next_obs=next_obs)))
 
         def update(carry, update_key):
             params, target_params, opt_state = carry
-            index = jax.random.randint(update_key, (cfg.batch_size,), 0, replay.size)
-            batch = (replay.obs[index], replay.action[index], replay.ret[index], replay.discount[index],
-                     replay.next_obs[index])
-            loss, grads = jax.value_and_grad(loss_fn)(params, target_params, batch)
+            loss, grads = jax.value_and_grad(loss_fn)(params, target_params,
+                                                      replay.sample(buffer, update_key, cfg.batch_size))
             updates, opt_state = optimiser.update(grads, opt_state, params)
             params = optax.apply_updates(params, updates)
             target_params = optax.incremental_update(params, target_params, cfg.target_tau)
@@ -194,12 +187,8 @@ def make_speedtuning(cfg: SpeedTuningConfig, policy: PolicySpec, env: Env, norms
         (params, target_params, opt_state), loss = jax.lax.scan(
             update, (state.params, state.target_params, state.opt_state),
             jax.random.split(key_batch, cfg.updates_per_iter))
-        ended = traj.done | traj.truncated
-        state = state.replace(params=params, target_params=target_params, opt_state=opt_state, replay=replay,
-                              env_state=env_state, key=key, iteration=state.iteration + 1,
-                              env_steps=state.env_steps + traj.env_steps.sum(), episodes=state.episodes + ended.sum(),
-                              failed_episodes=state.failed_episodes + traj.truncated.sum(),
-                              diverged_chunks=state.diverged_chunks + traj.diverged.sum())
+        state = counted(state.replace(params=params, target_params=target_params, opt_state=opt_state, replay=buffer,
+                                      env_state=env_state, key=key, iteration=state.iteration + 1), traj)
         return state, {"losses/q": loss.mean(), "train/epsilon": epsilon, "train/mean_tempo": traj.tempo.mean()}
 
     return init, iterate, greedy_tempo
