@@ -284,7 +284,7 @@ def main(args: Args) -> dict:
         cfg = dataclasses.replace(cfg, lr_final=cfg.lr)
     tempos = np.asarray([pretrain.tempo_range(m, args.vmax, args.v) for m, _ in lanes], np.float32)
     init, run = pretrain.make_pretrain(cfg, policy, dataset, float(tempos.max()))
-    keys = pipeline.dppo_lane_keys(lanes)
+    keys = pipeline.rl_lane_keys(lanes)
     state = jax.jit(jax.vmap(init, in_axes=(0, 0, 0, None)))(keys, jnp.asarray(tempos[:, 0]), jnp.asarray(tempos[:, 1]),
                                                              jnp.ones(dataset.size))
     run = jax.jit(jax.vmap(run), donate_argnums=0)
@@ -324,7 +324,7 @@ def main(args: Args) -> dict:
     started, losses = time.perf_counter(), []
     for call in tqdm(range(calls), desc=f"pre-train x{len(lanes)}", disable=not args.progress):
         state, metrics = run(state)
-        losses.append(np.asarray(metrics["losses/eps"]))
+        losses.append(np.asarray(metrics["losses/bc"]))
         if call + 1 in points:
             step = (call + 1) * cfg.steps_per_call
             save_params(args.out, step, state.ema_params)

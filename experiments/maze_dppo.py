@@ -4,6 +4,7 @@
     python experiments/maze_dppo.py --method accel --v 2 --seeds 4
     python experiments/maze_dppo.py --method speedaug noaccel accel demospeedup speedtuning --v 3
     python experiments/maze_dppo.py --method speedaug --vmax 4 --out runs/maze_vmax4
+    python experiments/maze_dppo.py --algo parl --policy flow --seeds 2 --out runs/maze_parl_flow
 
 Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
 """
@@ -14,7 +15,7 @@ import numpy as np
 
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
 from envs import maze
-from sajax import cli, dppo, pretrain
+from sajax import cli, dppo, parl, pretrain
 from sajax.baselines.demospeedup import DemoSpeedupConfig
 from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.experiment import Experiment
@@ -32,6 +33,11 @@ EXPERIMENT = Experiment(
     pretrain=pretrain.PretrainConfig(steps=3000, lr=1e-3, lr_final=1e-4),
     # The paper's maze iteration: 900 env steps (50 envs x 9 chunks x 2 actions), minibatch 450.
     dppo=dppo.DPPOConfig(num_envs=50, steps_per_iter=9, minibatch_size=450, actor_lr=1e-4),
+    # --algo parl: the same 900 env steps per iteration; CPU-sized where the paper's sizes would take minutes per
+    # iteration on 2 cores: Q [256]^3 (paper: [1024]^3), critic UTD 2 (8), policy batch 256 (1024), and policy lr
+    # 1e-4 (1e-5) as DPPO's actor here
+    parl=parl.PARLConfig(num_envs=50, steps_per_iter=9, q_hidden=(256, 256, 256), critic_utd=2, policy_batch=256,
+                         policy_lr=1e-4),
     goals=((0.95, 1.5), (0.95, 2.0), (0.95, 2.5)),
     demospeedup=DemoSpeedupConfig(min_cluster_size=3),  # the paper's maze setting
     # SpeedTuning: prediction horizon 6 (paper), 1-step backup (paper: Maze), 900 env steps per iteration.

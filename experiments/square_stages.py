@@ -48,9 +48,9 @@ def pretrained_lanes(run_dir: str, steps: int | None):
     env = config.make_env()  # the run's own physics
     dataset = data.ChunkDataset.from_demos(runconfig.demos(experiment.load("square"), config, env))
     checkpointer = Checkpointer(os.path.join(run_dir, "checkpoints", "pretrain"))
-    state, _ = pipeline.pretrain_dppo_lanes(config, dataset, checkpointer)
+    state, _ = pipeline.pretrain_rl_lanes(config, dataset, checkpointer)
     done = checkpointer.latest_step() * config.pretrain.steps_per_call  # an earlier call may have gone beyond
-    return config.dppo_lanes, env, config.policy, state.ema_params, dataset.normalisers, done
+    return config.rl_lanes, env, config.policy, state.ema_params, dataset.normalisers, done
 
 
 def reached_stages(env: square.Square, nut: np.ndarray, alive: np.ndarray, success: np.ndarray) -> dict[str, float]:

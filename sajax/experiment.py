@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 from envs.core import Env
 from envs.panda import PandaTask
-from sajax import data, dppo, pretrain
+from sajax import data, dppo, parl, pretrain
 from sajax.baselines.demospeedup import DemoSpeedupConfig
 from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.errors import InputError
@@ -38,6 +38,7 @@ class Experiment:
     policy: PolicySpec
     pretrain: pretrain.PretrainConfig
     dppo: dppo.DPPOConfig
+    parl: parl.PARLConfig = parl.PARLConfig()  # --algo parl
     goals: tuple[tuple[float, float], ...] = ()  # (success, speed-up) goals for the steps-to-goal table
     # the paper's Table 1 beside ours: (method, success, speed-up, env steps, failed episodes), None where the
     # paper's runs never reached the goal; its Accel is Accel(x2), ours at the default --v 2
@@ -100,7 +101,9 @@ def smoke_sized(experiment: Experiment) -> Experiment:
         experiment, make_env=make_env, num_demos=4,
         policy=dataclasses.replace(experiment.policy, denoiser="mlp", mlp_hidden=(32, 32)),
         pretrain=dataclasses.replace(experiment.pretrain, steps=100, steps_per_call=50, batch_size=32),
-        dppo=dataclasses.replace(experiment.dppo, num_envs=4, steps_per_iter=2, minibatch_size=32, epochs=1))
+        dppo=dataclasses.replace(experiment.dppo, num_envs=4, steps_per_iter=2, minibatch_size=32, epochs=1),
+        parl=dataclasses.replace(experiment.parl, num_envs=4, steps_per_iter=2, q_hidden=(32, 32), v_hidden=(32, 32),
+                                 critic_batch=32, policy_batch=32, critic_utd=1, capacity=64))
 
 
 # PandaConfig fields that change how the physics is stepped, not what it does (the contact cap: while exact)

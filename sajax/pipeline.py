@@ -1,4 +1,4 @@
-"""One experiment end to end: demos -> tempo-enriched pre-training -> DPPO -> evaluation -> results.
+"""One experiment end to end: demos -> tempo-enriched pre-training -> DPPO or PA-RL -> evaluation -> results.
 
 Shapes:
     S   lanes = methods x seeds, all vmapped in one process (each lane has its own tempo range and key)
@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs.core import Env
-from sajax import data, dppo, evaluate, pretrain, report, runconfig, sharding
+from sajax import data, dppo, evaluate, parl, pretrain, report, runconfig, sharding
 from sajax.baselines import speedtuning
 from sajax.baselines.demospeedup import frame_tempos
 from sajax.checkpoint import Checkpointer
@@ -39,7 +39,7 @@ from sajax.runconfig import RunConfig
 LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",
               "execution_time", "path_length", "train/success_rate", "train/episode_length", "losses/pg", "losses/v",
               "diag/approx_kl", "diag/clipfrac", "diag/explained_variance", "train/updates_per_env_step",
-              "losses/q", "train/epsilon", "train/mean_tempo", "finetune_s")
+              "losses/q", "losses/bc", "train/q", "train/epsilon", "train/mean_tempo", "finetune_s")
 
 
 def run(experiment: Experiment, config: RunConfig, resume: bool = False) -> dict:
@@ -67,10 +67,10 @@ def run(experiment: Experiment, config: RunConfig, resume: bool = False) -> dict
 
     mesh = sharding.make_mesh(config.devices, config.seed_shards)
     ctx = _Context(config, env, norms, dataset, demos, checkpoints, mesh)
-    # the fine-tuning programs of each algorithm: DPPO over its (method, seed) lanes, SpeedTuning over its own
+    # the fine-tuning programs of each algorithm: DPPO or PA-RL over its (method, seed) lanes, SpeedTuning over its own
     phases = []
-    if config.dppo_lanes:
-        phases.append(_dppo_phase(ctx, config.dppo_lanes))
+    if config.rl_lanes:
+        phases.append(_rl_phase(ctx, config.rl_lanes))
     if "speedtuning" in config.methods:
         phases.append(_speedtuning_phase(ctx, [("speedtuning", s) for s in range(config.seeds)]))
     fresh = [phase for phase in phases if phase.checkpointer.latest_step() is None]  # the rest resume
@@ -102,7 +102,7 @@ def run(experiment: Experiment, config: RunConfig, resume: bool = False) -> dict
     results = {"task": config.task, "methods": list(config.methods), "seeds": config.seeds,
                "eval_episodes": config.eval_episodes, "reference_time": reference,
                "goals": [list(g) for g in config.goals], "runs": runs, "paper": [list(entry) for entry in config.paper],
-               "demospeedup": timings.get("dppo/demospeedup", {}),
+               "demospeedup": timings.get(f"{config.algo}/demospeedup", {}),
                "reference_path_length": (float(np.mean([experiment.demo_path_length(d) for d in demos]))
                                          if experiment.demo_path_length else None),
                "timings": {k: v for k, v in timings.items() if k.endswith("_s")}, "device": str(jax.devices()[0])}
@@ -176,33 +176,36 @@ def _lane_keys(lanes, salt: int) -> jax.Array:
     return jax.vmap(lambda k: jax.random.fold_in(k, salt))(keys)
 
 
-def dppo_lane_keys(lanes: list[tuple[str, int]]) -> jax.Array:
-    """The DPPO phase's (S,) lane keys: pre-training, fine-tuning and DemoSpeedup's tempos all fold from them."""
+def rl_lane_keys(lanes: list[tuple[str, int]]) -> jax.Array:
+    """The RL phase's (S,) lane keys: pre-training, fine-tuning and DemoSpeedup's tempos all fold from them."""
     return _lane_keys(lanes, 0)
 
 
-def pretrain_dppo_lanes(config: RunConfig, dataset: data.ChunkDataset, checkpointer: Checkpointer,
+def pretrain_rl_lanes(config: RunConfig, dataset: data.ChunkDataset, checkpointer: Checkpointer,
                         row_tempo: np.ndarray | None = None, mesh: Any = None) -> tuple[pretrain.PretrainState, dict]:
-    """Pre-trains the DPPO phase's lanes side by side (each method's tempo range, each seed's key), or continues
+    """Pre-trains the RL phase's lanes side by side (each method's tempo range, each seed's key), or continues
     the pre-training in ``checkpointer``; returns ``pretrain.pretrain``'s (state, log)."""
-    lanes = config.dppo_lanes
+    lanes = config.rl_lanes
     tempos = np.asarray([pretrain.tempo_range(m, config.vmax, config.v) for m, _ in lanes], np.float32)
-    return pretrain.pretrain(config.pretrain, config.policy, dataset, dppo_lane_keys(lanes), jnp.asarray(tempos[:, 0]),
+    return pretrain.pretrain(config.pretrain, config.policy, dataset, rl_lane_keys(lanes), jnp.asarray(tempos[:, 0]),
                              jnp.asarray(tempos[:, 1]), row_tempo=None if row_tempo is None else jnp.asarray(row_tempo),
                              progress=config.progress, checkpointer=checkpointer, mesh=mesh)
 
 
-def _dppo_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
+def _rl_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
+    """The lanes ``config.algo`` fine-tunes (DPPO or PA-RL): each lane's fine-tuning state holds its ``frozen``
+    pre-trained params and its ``params["actor"]``, which evaluation runs."""
     config = ctx.config
-    sharding.check_divisible(ctx.mesh, len(lanes), config.dppo.num_envs)
-    keys = dppo_lane_keys(lanes)
-    init, iterate = dppo.make_finetune(config.dppo, config.policy, ctx.env, ctx.norms)
+    sharding.check_divisible(ctx.mesh, len(lanes), config.rl.num_envs)
+    keys = rl_lane_keys(lanes)
+    make = parl.make_parl if config.algo == "parl" else dppo.make_finetune
+    init, iterate = make(config.rl, config.policy, ctx.env, ctx.norms)
 
     def pretrain_lanes():
         timings = {}
         row_tempo, timings["demospeedup"] = _demospeedup_tempos(ctx, lanes, keys)
         begin = time.perf_counter()
-        pre, timings["pretrain_log"] = pretrain_dppo_lanes(
+        pre, timings["pretrain_log"] = pretrain_rl_lanes(
             config, ctx.dataset, Checkpointer(os.path.join(ctx.checkpoints, "pretrain")), row_tempo=row_tempo,
             mesh=ctx.mesh)
         timings["pretrain_s"] = time.perf_counter() - begin
@@ -210,7 +213,7 @@ def _dppo_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
 
     evaluate_lanes = jax.jit(jax.vmap(lambda state, key: evaluate.evaluate(
         config.policy, ctx.env, ctx.norms, state.frozen, state.params["actor"], key, config.eval_episodes)))
-    return _phase(ctx, "dppo", lanes, keys, config.policy, pretrain_lanes, init, iterate, evaluate_lanes)
+    return _phase(ctx, config.algo, lanes, keys, config.policy, pretrain_lanes, init, iterate, evaluate_lanes)
 
 
 def _speedtuning_phase(ctx: _Context, lanes: list[tuple[str, int]]) -> _Phase:
@@ -281,7 +284,7 @@ def _fine_tune(ctx: _Context, phase: _Phase, pretrained: tuple[Any, dict] | None
                                                          jax.tree.leaves(ctx.norms))):
             raise data.DemoFileError("the demo file changed since this run started (its normalisers differ); "
                                      "restore the original file to resume")
-    log_path = os.path.join(config.out, f"log_{phase.name}.csv" if phase.name != "dppo" else "log.csv")
+    log_path = os.path.join(config.out, "log_speedtuning.csv" if phase.name == "speedtuning" else "log.csv")
 
     bar = tqdm(range(first, config.iterations + 1), desc=f"{phase.name} x{len(phase.lanes)}",
                disable=not config.progress, initial=first - 1, total=config.iterations)

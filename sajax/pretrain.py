@@ -1,4 +1,4 @@
-"""Tempo-enriched behaviour cloning: a DDPM policy on accel(chunk, v), v ~ U(v_lo, v_hi) per sample.
+"""Tempo-enriched behaviour cloning: a DDPM or flow policy on accel(chunk, v), v ~ U(v_lo, v_hi) per sample.
 
 Shapes:
     B   batch (256);  H horizon;  A action dim;  Do obs dim;  S seeds (a vmapped axis)
@@ -20,7 +20,7 @@ import optax
 from flax import struct
 from jax.sharding import Mesh
 
-from sajax import diffusion, sharding, tempo
+from sajax import sharding, tempo
 from sajax.checkpoint import Checkpointer
 from sajax.data import ChunkDataset
 from sajax.errors import InputError
@@ -78,7 +78,6 @@ def make_pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset
     ``run`` does ``cfg.steps_per_call`` gradient steps; ``max_tempo`` bounds every tempo a lane can draw
     (v_hi times its largest row tempo): it fixes how many demo actions a chunk reads, a static shape.
     """
-    schedule = policy.schedule
     source_length = tempo.source_length(policy.horizon, max_tempo)
     optimiser = optax.adamw(optax.cosine_decay_schedule(cfg.lr, cfg.steps, alpha=cfg.lr_final / cfg.lr),
                             weight_decay=cfg.weight_decay)
@@ -90,20 +89,17 @@ def make_pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset
                              step=jnp.int32(0), key=key, v_lo=jnp.float32(v_lo), v_hi=jnp.float32(v_hi),
                              row_tempo=jnp.asarray(row_tempo, jnp.float32))
 
-    def loss_fn(params, obs, chunks, key):
-        return diffusion.eps_loss(policy.denoise, params, schedule, chunks, obs, key)
-
     def update(state: PretrainState, _) -> tuple[PretrainState, dict[str, jax.Array]]:
         key, key_batch, key_loss = jax.random.split(state.key, 3)
         obs, chunks = dataset.sample(key_batch, cfg.batch_size, policy.horizon, source_length, state.v_lo, state.v_hi,
                                      state.row_tempo)
-        loss, grads = jax.value_and_grad(loss_fn)(state.params, obs, chunks, key_loss)
+        loss, grads = jax.value_and_grad(policy.bc_loss)(state.params, chunks, obs, key_loss)
         updates, opt_state = optimiser.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
         decay = jnp.minimum(cfg.ema_decay, (1.0 + state.step) / (10.0 + state.step))  # short warm-up
         ema = jax.tree.map(lambda e, p: decay * e + (1.0 - decay) * p, state.ema_params, params)
         state = state.replace(params=params, ema_params=ema, opt_state=opt_state, step=state.step + 1, key=key)
-        return state, {"losses/eps": loss}
+        return state, {"losses/bc": loss}
 
     def run(state: PretrainState) -> tuple[PretrainState, dict[str, jax.Array]]:
         state, metrics = jax.lax.scan(update, state, length=cfg.steps_per_call)
@@ -145,9 +141,9 @@ def pretrain(cfg: PretrainConfig, policy: PolicySpec, dataset: ChunkDataset, key
     for call in bar:
         start = time.perf_counter()
         state, metrics = run(state)
-        loss = jax.device_get(metrics["losses/eps"])
+        loss = jax.device_get(metrics["losses/bc"])
         bar.set_postfix(loss=f"{loss.mean():.4f}")
-        log.append({"step": (call + 1) * cfg.steps_per_call, "losses/eps": loss.tolist(),
+        log.append({"step": (call + 1) * cfg.steps_per_call, "losses/bc": loss.tolist(),
                     "time_s": time.perf_counter() - start})
         if checkpointer is not None and (call + 1 == calls or time.perf_counter() - last_save >= checkpoint_every_s):
             checkpointer.save(call + 1, state, {"log": log})

@@ -14,7 +14,7 @@ from typing import Any, Literal
 import jax
 
 from envs.core import Env
-from sajax import dppo, io, pretrain
+from sajax import dppo, io, parl, pretrain
 from sajax.baselines.demospeedup import DemoSpeedupConfig
 from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.errors import InputError
@@ -51,6 +51,12 @@ class Args:
     """gradient steps of pre-training (the experiment's if unset)"""
     denoiser: Literal["unet", "mlp"] | None = None
     """noise predictor: the paper's ConditionalUnet1D or an MLP (the experiment's if unset)"""
+    policy: Literal["ddpm", "flow"] = "ddpm"
+    """the policy's generative process: DDPM (the paper's diffusion policy) or flow matching (10 Euler steps;
+    needs --algo parl)"""
+    algo: Literal["dppo", "parl"] = "dppo"
+    """the fine-tuning algorithm: DPPO (PPO on the denoising steps; DDPM only) or PA-RL (a critic picks among
+    the policy's samples, which are distilled back into it)"""
     demos: int | None = None
     """demonstrations to generate when the demo file is missing (the experiment's if unset)"""
     demo_file: str | None = None
@@ -92,7 +98,9 @@ class Args:
                    "--iterations and --eval-every must be >= 1"),
                   (self.eval_episodes >= 1, "--eval-episodes must be >= 1"),
                   (self.timestep is None or self.timestep > 0, f"--timestep must be > 0, got {self.timestep}"),
-                  (len(set(self.method)) == len(self.method) and self.method, "--method: give each method once")]
+                  (len(set(self.method)) == len(self.method) and self.method, "--method: give each method once"),
+                  (not (self.policy == "flow" and self.algo == "dppo"),
+                   "--policy flow needs --algo parl: DPPO fine-tunes a DDPM policy's denoising steps")]
         for ok, message in checks:
             if not ok:
                 raise InputError(message)
@@ -162,19 +170,26 @@ class RunConfig:
     devices: int | None = None
     seed_shards: int = 1
     smoke: bool = False
+    algo: str = "dppo"  # the fine-tuning algorithm of rl_lanes: "dppo" or "parl"
+    parl: parl.PARLConfig = parl.PARLConfig()
 
     def make_env(self) -> Env:
         return self.env.make()
 
     @property
-    def dppo_lanes(self) -> list[tuple[str, int]]:
-        """The (method, seed) lanes of the DPPO phase, in the order they are vmapped (SpeedTuning runs apart)."""
+    def rl_lanes(self) -> list[tuple[str, int]]:
+        """The (method, seed) lanes that ``algo`` fine-tunes, in the order they are vmapped (SpeedTuning runs apart)."""
         return [(m, s) for m in self.methods if m != "speedtuning" for s in range(self.seeds)]
+
+    @property
+    def rl(self) -> dppo.DPPOConfig | parl.PARLConfig:
+        """The settings of ``algo``."""
+        return self.parl if self.algo == "parl" else self.dppo
 
     @property
     def lane_count(self) -> int:
         """Every lane of the run: the DPPO phase's and SpeedTuning's."""
-        return len(self.dppo_lanes) + ("speedtuning" in self.methods) * self.seeds
+        return len(self.rl_lanes) + ("speedtuning" in self.methods) * self.seeds
 
     def save(self) -> None:
         """Writes config.json into ``out``, with the device it runs on (for the reader; not read back)."""
@@ -213,7 +228,8 @@ def resolve(experiment: Experiment, args: Args) -> RunConfig:
     env = experiment.make_env()
     config = RunConfig(
         task=experiment.name, env=EnvSpec.of(env),
-        policy=dataclasses.replace(experiment.policy, denoiser=args.denoiser or experiment.policy.denoiser),
+        policy=dataclasses.replace(experiment.policy, denoiser=args.denoiser or experiment.policy.denoiser,
+                                   kind=args.policy),
         pretrain=dataclasses.replace(experiment.pretrain, steps=args.pretrain_steps or experiment.pretrain.steps),
         dppo=dataclasses.replace(experiment.dppo, num_envs=args.num_envs or experiment.dppo.num_envs),
         demospeedup=experiment.demospeedup, speedtuning=experiment.speedtuning,
@@ -223,8 +239,10 @@ def resolve(experiment: Experiment, args: Args) -> RunConfig:
         demo_file=args.demo_file or default_demo_file(experiment, env, args.smoke),
         num_demos=None if args.demo_file else args.demos or experiment.num_demos,
         goals=experiment.goals, paper=experiment.paper, out=args.out, progress=args.progress, devices=args.devices,
-        seed_shards=args.seed_shards, smoke=args.smoke)
-    config.dppo.minibatches(config.policy.finetuned_steps)  # sizes that cannot run: said before any work
+        seed_shards=args.seed_shards, smoke=args.smoke, algo=args.algo,
+        parl=dataclasses.replace(experiment.parl, num_envs=args.num_envs or experiment.parl.num_envs))
+    if config.algo == "dppo":
+        config.dppo.minibatches(config.policy.finetuned_steps)  # sizes that cannot run: said before any work
     return config
 
 
@@ -257,7 +275,8 @@ def most_envs_per_call(experiment: Experiment, args: Args) -> int:
     """An upper bound on the envs one vmapped call steps (MuJoCo Warp allocates contact slots for all of them
     at once): every lane's training envs or evaluation rollouts, or the demonstrator's batch."""
     lanes = args.seeds * len(args.method)  # SpeedTuning's lanes too
-    training = max(args.num_envs or experiment.dppo.num_envs, args.eval_episodes)
+    training = max(args.num_envs or (experiment.parl if args.algo == "parl" else experiment.dppo).num_envs,
+                   args.eval_episodes)
     return max(lanes * training, 2 * (args.demos or experiment.num_demos))
 
 
@@ -269,7 +288,7 @@ def gpu_sized_notice(config: RunConfig, env: Env) -> str | None:
     CPU cores the robot scenes step a few hundred control steps per second, on a GPU hundreds of thousands."""
     if jax.default_backend() != "cpu" or config.smoke or not has_robot(env):
         return None
-    lanes, ft = config.lane_count, config.dppo
+    lanes, ft = config.lane_count, config.rl
     env_steps = lanes * config.iterations * ft.num_envs * ft.steps_per_iter * config.policy.exec_horizon
     if env_steps < CPU_SIZED_ENV_STEPS:
         return None
