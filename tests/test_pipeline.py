@@ -267,7 +267,7 @@ def test_smoke_size_builds_its_env_from_a_changed_config():
     assert task.make_env().time_limit == 400
 
 
-@pytest.mark.parametrize("name, flags", [("maze", {}), ("square", {"smoke": True}),
+@pytest.mark.parametrize("name, flags", [("maze", {}), ("maze", {"algo": "parl", "policy": "flow"}), ("square", {"smoke": True}),
                                          ("lift", {"timestep": 0.005, "max_contact_points": 16, "vmax": 2.5})])
 def test_a_run_config_reads_back_as_it_was_written(tmp_path, name, flags):
     """config.json holds the whole run (env config included): what --resume reads back is what ran."""
