@@ -6,7 +6,7 @@ and success by the object's initial yaw, for each (method, seed) lane pre-traine
     python experiments/imitation.py --task can --eval-at 50000 100000 --out runs/imitation/can.json
 
 One variant per call: the options below change the policy's input (``--obs-history``, ``--obs-normaliser``),
-its network (``--denoiser``, ``--obs-encoder``) or its training (``--pretrain-steps``, ``--lr``), the rest is the experiment
+its network (``--denoiser``, ``--obs-encoder``, ``--policy``) or its training (``--pretrain-steps``, ``--lr``), the rest is the experiment
 file's. Every lane is evaluated on the same initial states, deterministically (as the experiments
 evaluate), one episode per env; the JSON is rewritten after each evaluation point, so a killed run keeps
 what it measured. Beside it, <out>_paths.npz holds the latest point's rollouts (the object's path at chunk
@@ -67,6 +67,8 @@ class Args:
     """noise predictor (the experiment's if unset)"""
     obs_encoder: tuple[int, ...] | None = None
     """the MLP denoiser's obs encoder widths, e.g. 512 64 (the experiment's if unset: none)"""
+    policy: Literal["ddpm", "flow"] = "ddpm"
+    """the policy's generative process: DDPM or flow matching (10 Euler steps)"""
     obs_history: int = 1
     """observations the policy conditions on: the current one and obs_history - 1 before it"""
     obs_normaliser: Literal["minmax", "std"] = "minmax"
@@ -277,7 +279,8 @@ def main(args: Args) -> dict:
     norms = dataset.normalisers
     policy = dataclasses.replace(task.policy, obs_dim=env.observation_size,
                                  denoiser=args.denoiser or task.policy.denoiser,
-                                 mlp_obs_dims=task.policy.mlp_obs_dims if args.obs_encoder is None else args.obs_encoder)
+                                 mlp_obs_dims=task.policy.mlp_obs_dims if args.obs_encoder is None else args.obs_encoder,
+                                 kind=args.policy)
     cfg = dataclasses.replace(task.pretrain, steps=args.pretrain_steps or task.pretrain.steps,
                               lr=args.lr or task.pretrain.lr)
     if cfg.lr_final > cfg.lr:
