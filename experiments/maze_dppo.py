@@ -33,10 +33,10 @@ EXPERIMENT = Experiment(
     pretrain=pretrain.PretrainConfig(steps=3000, lr=1e-3, lr_final=1e-4),
     # The paper's maze iteration: 900 env steps (50 envs x 9 chunks x 2 actions), minibatch 450.
     dppo=dppo.DPPOConfig(num_envs=50, steps_per_iter=9, minibatch_size=450, actor_lr=1e-4),
-    # --algo parl: the same 900 env steps per iteration; CPU-sized where the paper's sizes would take minutes per
-    # iteration on 2 cores: Q [256]^3 (paper: [1024]^3), critic UTD 2 (8), policy batch 256 (1024), and policy lr
-    # 1e-4 (1e-5) as DPPO's actor here
-    parl=parl.PARLConfig(num_envs=50, steps_per_iter=9, q_hidden=(256, 256, 256), critic_utd=2, policy_batch=256,
+    # --algo parl: the same 900 env steps per iteration, CPU-sized: the paper's critic (Q [1024]^3, UTD 8) takes
+    # minutes per iteration on 2 cores, Q [256, 256] with UTD 1 about 5 s; policy batch 256 (paper: 1024), and
+    # policy lr 1e-4 (1e-5) as DPPO's actor here
+    parl=parl.PARLConfig(num_envs=50, steps_per_iter=9, q_hidden=(256, 256), critic_utd=1, policy_batch=256,
                          policy_lr=1e-4),
     goals=((0.95, 1.5), (0.95, 2.0), (0.95, 2.5)),
     demospeedup=DemoSpeedupConfig(min_cluster_size=3),  # the paper's maze setting

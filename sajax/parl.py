@@ -30,6 +30,7 @@ batch would cost n x K network passes per row).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, Callable
 
 import jax
@@ -218,8 +219,8 @@ def make_parl(cfg: PARLConfig, policy: PolicySpec, env: Env, norms: Normalisers
 
         return sample
 
-    def critic_step(carry, key):
-        params, q_target, opt_state, buffer = carry
+    def critic_step(buffer: replay.Replay, carry, key):
+        params, q_target, opt_state = carry
         batch = replay.sample(buffer, key, cfg.critic_batch)
         (_, metrics), grads = jax.value_and_grad(
             lambda c: critic_losses(c["q"], c["v"], q_target, batch, q_fn, v_fn), has_aux=True)(
@@ -227,7 +228,7 @@ def make_parl(cfg: PARLConfig, policy: PolicySpec, env: Env, norms: Normalisers
         updates, opt_state = critic_opt.update(grads, opt_state, {"q": params["q"], "v": params["v"]})
         critic = optax.apply_updates({"q": params["q"], "v": params["v"]}, updates)
         q_target = optax.incremental_update(critic["q"], q_target, cfg.target_tau)
-        return ({**params, **critic}, q_target, opt_state, buffer), metrics
+        return ({**params, **critic}, q_target, opt_state), metrics
 
     def distillation_loss(actor, frozen, batch: ChosenStep, key):
         if stepwise:
@@ -237,13 +238,13 @@ def make_parl(cfg: PARLConfig, policy: PolicySpec, env: Env, norms: Normalisers
                                           cfg.dpo_weight, cfg.dpo_beta)
         return policy.bc_loss(actor, batch.chain[:, -1], batch.obs, key)
 
-    def policy_step(carry, key):
-        actor, opt_state, frozen, buffer = carry
+    def policy_step(frozen, buffer: replay.Replay, carry, key):
+        actor, opt_state = carry
         key_batch, key_loss = jax.random.split(key)
         batch = replay.sample(buffer, key_batch, cfg.policy_batch)
         loss, grads = jax.value_and_grad(distillation_loss)(actor, frozen, batch, key_loss)
         updates, opt_state = actor_opt.update(grads, opt_state, actor)
-        return (optax.apply_updates(actor, updates), opt_state, frozen, buffer), loss
+        return (optax.apply_updates(actor, updates), opt_state), loss
 
     def iterate(state: PARLState) -> tuple[PARLState, dict[str, jax.Array]]:
         key, key_roll, key_critic, key_policy = jax.random.split(state.key, 4)
@@ -255,11 +256,12 @@ def make_parl(cfg: PARLConfig, policy: PolicySpec, env: Env, norms: Normalisers
                           reward=flat(traj.reward), discount=flat(cfg.gamma * (1.0 - traj.done)),
                           next_obs=flat(traj.final_obs))
         buffer = replay.add(state.replay, rows)
-        (params, q_target, critic_opt_state, _), critic_metrics = jax.lax.scan(
-            critic_step, (state.params, state.q_target, state.opt_state["critic"], buffer),
+        # the buffer and the frozen params are closed over, not carried: a scan's carry may be copied every step
+        (params, q_target, critic_opt_state), critic_metrics = jax.lax.scan(
+            functools.partial(critic_step, buffer), (state.params, state.q_target, state.opt_state["critic"]),
             jax.random.split(key_critic, cfg.critic_utd * transitions))
-        (actor, actor_opt_state, _, _), bc_loss = jax.lax.scan(
-            policy_step, (params["actor"], state.opt_state["actor"], state.frozen, buffer),
+        (actor, actor_opt_state), bc_loss = jax.lax.scan(
+            functools.partial(policy_step, state.frozen, buffer), (params["actor"], state.opt_state["actor"]),
             jax.random.split(key_policy, cfg.policy_utd * transitions))
         state = counted(state.replace(params={**params, "actor": actor}, q_target=q_target,
                                       opt_state={"actor": actor_opt_state, "critic": critic_opt_state}, replay=buffer,
