@@ -182,7 +182,7 @@ def rl_lane_keys(lanes: list[tuple[str, int]]) -> jax.Array:
 
 
 def pretrain_rl_lanes(config: RunConfig, dataset: data.ChunkDataset, checkpointer: Checkpointer,
-                        row_tempo: np.ndarray | None = None, mesh: Any = None) -> tuple[pretrain.PretrainState, dict]:
+                      row_tempo: np.ndarray | None = None, mesh: Any = None) -> tuple[pretrain.PretrainState, dict]:
     """Pre-trains the RL phase's lanes side by side (each method's tempo range, each seed's key), or continues
     the pre-training in ``checkpointer``; returns ``pretrain.pretrain``'s (state, log)."""
     lanes = config.rl_lanes

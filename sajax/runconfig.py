@@ -188,7 +188,7 @@ class RunConfig:
 
     @property
     def lane_count(self) -> int:
-        """Every lane of the run: the DPPO phase's and SpeedTuning's."""
+        """Every lane of the run: the RL phase's and SpeedTuning's."""
         return len(self.rl_lanes) + ("speedtuning" in self.methods) * self.seeds
 
     def save(self) -> None:
