@@ -2,7 +2,10 @@
 
 import os
 
+import jax.numpy as jnp
+
 import sajax  # noqa: F401  (the CPU XLA flag, before anything starts JAX)
+from envs import maze
 from sajax import platform
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -21,6 +24,16 @@ LONGEST_FIRST = ("test_square_pipeline.py", "test_square.py", "test_pipeline.py"
 def pytest_collection_modifyitems(items):
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's tests keep their order
+
+
+class BreaksPastX(maze.Maze):
+    """A maze whose physics turns NaN once the robot passes x = 1: an injected divergence."""
+
+    def step(self, state, action):
+        stepped = super().step(state, action)
+        broken = stepped.physics[0] > 1.0
+        return stepped.replace(physics=jnp.where(broken, jnp.nan, stepped.physics),
+                               obs=jnp.where(broken, jnp.nan, stepped.obs))
 
 
 def success_with_object_at(env, states):

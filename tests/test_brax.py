@@ -6,19 +6,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from brax.envs.wrappers.training import wrap
+from conftest import BreaksPastX
 
 import sajax  # noqa: F401
 from envs import brax_env, maze
-
-
-class BreaksPastX(maze.Maze):
-    """A maze whose physics turns NaN once the robot passes x = 1."""
-
-    def step(self, state, action):
-        stepped = super().step(state, action)
-        broken = stepped.physics[0] > 1.0
-        return stepped.replace(physics=jnp.where(broken, jnp.nan, stepped.physics),
-                               obs=jnp.where(broken, jnp.nan, stepped.obs))
 
 
 def test_actions_map_onto_the_box_and_bad_boxes_are_refused():

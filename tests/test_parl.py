@@ -150,16 +150,13 @@ ARGV = ["--algo", "parl", "--method", "speedaug", "noaccel", "--seeds", "1", "--
 def parl_runs(tmp_path_factory):
     """Tiny maze PA-RL runs: DDPM for 3 iterations whole and as 1 + a resume to 3; a flow policy for 2."""
     root = tmp_path_factory.mktemp("parl")
-    cwd = os.getcwd()
-    os.chdir(root)
-    try:
-        task = dataclasses.replace(tiny_task(), parl=TINY_PARL)
+    task = dataclasses.replace(tiny_task(), parl=TINY_PARL)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(root)  # the demos go to runs/demos there
         whole = cli.main(task, ARGV + ["--iterations", "3", "--out", str(root / "whole")])
         cli.main(task, ARGV + ["--iterations", "1", "--out", str(root / "cut")])
         resumed = cli.main(task, ["--resume", str(root / "cut"), "--iterations", "3"])
         flow_run = cli.main(task, ARGV + ["--policy", "flow", "--iterations", "2", "--out", str(root / "flow")])
-    finally:
-        os.chdir(cwd)
     return root, whole, resumed, flow_run
 
 

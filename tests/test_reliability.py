@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, BreaksPastX
 from tiny_maze import SPEC, tiny_task
 
 import sajax  # noqa: F401
@@ -24,16 +24,6 @@ from sajax import cli, data, dppo, experiment, pipeline, pretrain, runconfig
 from sajax.checkpoint import Checkpointer
 from sajax.errors import InputError
 from sajax.policy import PolicySpec
-
-
-class BreaksPastX(maze.Maze):
-    """A maze whose physics turns NaN once the robot passes x = 1: an injected divergence."""
-
-    def step(self, state, action):
-        stepped = super().step(state, action)
-        broken = stepped.physics[0] > 1.0
-        return stepped.replace(physics=jnp.where(broken, jnp.nan, stepped.physics),
-                               obs=jnp.where(broken, jnp.nan, stepped.obs))
 
 
 def at(env, x, y):
