@@ -93,7 +93,7 @@ class BraxEnv(BraxBase):
         after = jax.tree.map(lambda old, new: jnp.where(broken, old, new), before, stepped)
         reward = stepped.reward if self.reward_fn is None else self.reward_fn(before, stepped)
         reward = jnp.where(broken, 0.0, reward).astype(jnp.float32)
-        done = (stepped.done & ~broken) | broken
+        done = stepped.done | broken
         # a broken step keeps the state before it, whose success is 0 (a success would have ended that episode);
         # metrics keep the keys they came with (Brax's wrappers add some, its scans need the structure fixed)
         return state.replace(pipeline_state=after, obs=after.obs, reward=reward, done=done.astype(jnp.float32),

@@ -23,6 +23,15 @@ def test_actions_map_onto_the_box_and_bad_boxes_are_refused():
     np.testing.assert_allclose([box.low, box.high], [[0.5, 0.999], [2.0, 1.001]], rtol=1e-6)
 
 
+def test_a_reward_function_replaces_the_sparse_reward():
+    goal = jnp.asarray([2.5, 2.5])
+    env = brax_env.BraxEnv(maze.Maze(), (0.0, 0.0), (3.0, 3.0), reward_fn=lambda before, after: -jnp.linalg.norm(
+        after.obs - goal))
+    state = env.step(env.reset(jax.random.PRNGKey(0)), jnp.asarray([0.0, 0.0]))  # towards the box's centre
+    np.testing.assert_allclose(state.reward, -np.linalg.norm(np.asarray(state.obs) - 2.5), rtol=1e-6)
+    assert float(state.done) == 0.0
+
+
 def test_wrapped_steps_succeed_truncate_and_cut_a_diverged_step():
     env = brax_env.BraxEnv(BreaksPastX(), (0.0, 0.0), (3.0, 3.0))
     wrapped = wrap(env, episode_length=env.episode_length)
