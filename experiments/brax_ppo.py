@@ -1,5 +1,5 @@
-"""From scratch, no demos: Brax's PPO with a Gaussian MLP policy on a sajax task under its sparse reward, the
-baseline that shows why the paper pre-trains.
+"""From scratch, nothing imitated: Brax's PPO with a Gaussian MLP policy on a sajax task under its sparse reward,
+the baseline that pre-training is measured against (on the maze it wins: docs/RESULTS.md).
 
     python experiments/brax_ppo.py --task maze --seeds 2 --num-timesteps 200000 --out runs/brax_maze
     python experiments/brax_ppo.py --task lift --seeds 4 --num-envs 2048 --num-timesteps 20000000   # GPU
