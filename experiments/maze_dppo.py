@@ -33,9 +33,9 @@ EXPERIMENT = Experiment(
     pretrain=pretrain.PretrainConfig(steps=3000, lr=1e-3, lr_final=1e-4),
     # The paper's maze iteration: 900 env steps (50 envs x 9 chunks x 2 actions), minibatch 450.
     dppo=dppo.DPPOConfig(num_envs=50, steps_per_iter=9, minibatch_size=450, actor_lr=1e-4),
-    # --algo parl: the same 900 env steps per iteration, CPU-sized: the paper's critic (Q [1024]^3, UTD 8) takes
-    # minutes per iteration on 2 cores, Q [256, 256] with UTD 1 about 5 s; policy batch 256 (paper: 1024), and
-    # policy lr 1e-4 (1e-5) as DPPO's actor here
+    # --algo parl: the same 900 env steps per iteration, CPU-sized: with the paper's critic (Q [1024]^3, UTD 8)
+    # one lane's iteration takes minutes on 2 cores, with Q [256, 256] at UTD 1 and policy batch 256 (paper:
+    # 1024) about 16 s; policy lr 1e-4 (paper: 1e-5) as DPPO's actor here
     parl=parl.PARLConfig(num_envs=50, steps_per_iter=9, q_hidden=(256, 256), critic_utd=1, policy_batch=256,
                          policy_lr=1e-4),
     goals=((0.95, 1.5), (0.95, 2.0), (0.95, 2.5)),
