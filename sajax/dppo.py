@@ -26,7 +26,7 @@ from sajax.data import Normalisers
 from sajax.errors import InputError
 from sajax.networks import Critic
 from sajax.policy import PolicySpec
-from sajax.rollout import Transition, collect, counted, train_metrics
+from sajax.rollout import Transition, collect, counted, no_counts, train_metrics
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,10 +82,8 @@ def make_finetune(cfg: DPPOConfig, policy: PolicySpec, env: Env, norms: Normalis
         key_critic, key_env, key = jax.random.split(key, 3)
         params = {"actor": pretrained, "critic": critic.init(key_critic, jnp.zeros((1, policy.obs_dim)))}
         env_state = jax.vmap(env.reset)(jax.random.split(key_env, cfg.num_envs))
-        zero = jnp.int32(0)
         return FinetuneState(frozen=pretrained, params=params, opt_state=optimiser.init(params), env_state=env_state,
-                             key=key, iteration=zero, env_steps=zero, episodes=zero, failed_episodes=zero,
-                             diverged_chunks=zero)
+                             key=key, **no_counts())
 
     def advantages(params, traj: Transition, last_obs: jax.Array):
         value = lambda obs: critic.apply(params["critic"], obs)  # noqa: E731

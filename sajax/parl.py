@@ -44,7 +44,7 @@ from sajax.data import Normalisers
 from sajax.errors import InputError
 from sajax.networks import Critic
 from sajax.policy import PolicySpec
-from sajax.rollout import collect, counted, train_metrics
+from sajax.rollout import collect, counted, no_counts, train_metrics
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,18 +177,15 @@ def make_parl(cfg: PARLConfig, policy: PolicySpec, env: Env, norms: Normalisers
         key_q, key_v, key_env, key = jax.random.split(key, 4)
         obs = jnp.zeros((1, policy.obs_dim))
         q_params = q_net.init(key_q, jnp.zeros((1, policy.obs_dim + executed)))
-        params = {"actor": pretrained, "q": q_params, "v": v_net.init(key_v, obs)}
-        chain_length = policy.finetuned_steps + 1 if policy.kind == "ddpm" else policy.flow_steps + 1
-        chunk = jnp.zeros((policy.horizon, policy.action_dim))
-        row = ChosenStep(obs=obs[0], chain=jnp.zeros((chain_length,) + chunk.shape), worst=chunk,
+        critic = {"q": q_params, "v": v_net.init(key_v, obs)}
+        chunk, chain = jax.eval_shape(lambda: policy.act(pretrained, pretrained, obs, key))  # (1, H, A), (1, C, H, A)
+        row = ChosenStep(obs=obs[0], chain=jnp.zeros(chain.shape[1:]), worst=jnp.zeros(chunk.shape[1:]),
                          reward=jnp.float32(0), discount=jnp.float32(0), next_obs=obs[0])
-        zero = jnp.int32(0)
-        return PARLState(frozen=pretrained, params=params, q_target=q_params,
-                         opt_state={"actor": actor_opt.init(pretrained), "critic": critic_opt.init(
-                             {"q": q_params, "v": params["v"]})},
+        return PARLState(frozen=pretrained, params={"actor": pretrained, **critic}, q_target=q_params,
+                         opt_state={"actor": actor_opt.init(pretrained), "critic": critic_opt.init(critic)},
                          replay=replay.empty(row, cfg.capacity),
                          env_state=jax.vmap(env.reset)(jax.random.split(key_env, cfg.num_envs)), key=key,
-                         iteration=zero, env_steps=zero, episodes=zero, failed_episodes=zero, diverged_chunks=zero)
+                         **no_counts())
 
     def ascend(q_params, obs, chunks):
         """``local_steps`` steps of a <- clip(a + local_lr * dQ/da) on chunks (k, N, H, A)."""
@@ -214,7 +211,7 @@ def make_parl(cfg: PARLConfig, policy: PolicySpec, env: Env, norms: Normalisers
                 chunks = ascend(state.params["q"], obs, chunks[top, rows])
                 chains = chains[top, rows].at[:, :, -1].set(chunks)
                 q = jax.vmap(lambda c: q_fn(state.params["q"], obs, c))(chunks)
-            choice = select(q, min(cfg.best, q.shape[0]), cfg.temperature, key_pick)
+            choice = select(q, cfg.best, cfg.temperature, key_pick)
             return chunks[choice, rows], (chains[choice, rows], worst)
 
         return sample
@@ -222,11 +219,11 @@ def make_parl(cfg: PARLConfig, policy: PolicySpec, env: Env, norms: Normalisers
     def critic_step(buffer: replay.Replay, carry, key):
         params, q_target, opt_state = carry
         batch = replay.sample(buffer, key, cfg.critic_batch)
+        critic = {"q": params["q"], "v": params["v"]}
         (_, metrics), grads = jax.value_and_grad(
-            lambda c: critic_losses(c["q"], c["v"], q_target, batch, q_fn, v_fn), has_aux=True)(
-            {"q": params["q"], "v": params["v"]})
-        updates, opt_state = critic_opt.update(grads, opt_state, {"q": params["q"], "v": params["v"]})
-        critic = optax.apply_updates({"q": params["q"], "v": params["v"]}, updates)
+            lambda c: critic_losses(c["q"], c["v"], q_target, batch, q_fn, v_fn), has_aux=True)(critic)
+        updates, opt_state = critic_opt.update(grads, opt_state, critic)
+        critic = optax.apply_updates(critic, updates)
         q_target = optax.incremental_update(critic["q"], q_target, cfg.target_tau)
         return ({**params, **critic}, q_target, opt_state), metrics
 

@@ -78,6 +78,12 @@ def collect(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, finet
     return jax.lax.scan(step, env_state, jax.random.split(key, num_steps))
 
 
+def no_counts() -> dict[str, jax.Array]:
+    """A fine-tuning state's iteration and ``counted``'s counters, all at zero: its start."""
+    zero = jnp.int32(0)
+    return {"iteration": zero, "env_steps": zero, "episodes": zero, "failed_episodes": zero, "diverged_chunks": zero}
+
+
 def counted(state: Any, traj: Transition) -> Any:
     """A fine-tuning state with its counters (env_steps, episodes, failed_episodes, diverged_chunks, all since
     fine-tuning began) advanced by a rollout's (T, N) transitions."""

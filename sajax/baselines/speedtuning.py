@@ -28,7 +28,7 @@ from sajax import replay
 from sajax.data import Normalisers
 from sajax.networks import mish
 from sajax.policy import PolicySpec
-from sajax.rollout import Transition, collect, counted
+from sajax.rollout import Transition, collect, counted, no_counts
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,12 +134,10 @@ def make_speedtuning(cfg: SpeedTuningConfig, policy: PolicySpec, env: Env, norms
         params = q.init(key_q, jnp.zeros((1, policy.obs_dim)))
         obs = jnp.zeros(policy.obs_dim)
         row = TempoStep(obs=obs, action=jnp.int32(0), ret=jnp.float32(0), discount=jnp.float32(0), next_obs=obs)
-        zero = jnp.int32(0)
         return SpeedTuningState(policy_params=policy_params, params=params, target_params=params,
                                 opt_state=optimiser.init(params), replay=replay.empty(row, cfg.capacity),
                                 env_state=jax.vmap(env.reset)(jax.random.split(key_env, cfg.num_envs)), key=key,
-                                iteration=zero, env_steps=zero, episodes=zero, failed_episodes=zero,
-                                diverged_chunks=zero)
+                                **no_counts())
 
     def loss_fn(params, target_params, batch: TempoStep):
         obs, action, ret, discount, next_obs = batch.obs, batch.action, batch.ret, batch.discount, batch.next_obs
