@@ -92,8 +92,24 @@ def displaced(action: jax.Array, offset: jax.Array) -> jax.Array:
     return jnp.concatenate([action[:3] + offset[:3], rotations.quat_to_axis_angle(quat), action[6:]])
 
 
+def noise_weight(arrive: jax.Array, t: jax.Array, windows: tuple[tuple[int, int], ...] | None) -> jax.Array:
+    """How much of the execution noise runs at step ``t`` (0 to 1): all of it where ``windows`` is None, else
+    inside any window (a, b) of waypoints of a plan arriving at ``arrive``: full from waypoint a until
+    NOISE_KNOT_STEPS before waypoint b, ramping up over the NOISE_KNOT_STEPS before a and down over those before b."""
+    if windows is None:
+        return jnp.float32(1.0)
+    weight = jnp.float32(0.0)
+    for a, b in windows:
+        if not 0 <= a < b < arrive.shape[0]:
+            raise ValueError(f"noise window {(a, b)}: needs waypoints 0 <= a < b < {arrive.shape[0]}")
+        up = jnp.clip((t - arrive[a]) / NOISE_KNOT_STEPS + 1.0, 0.0, 1.0)
+        down = jnp.clip((arrive[b] - t) / NOISE_KNOT_STEPS, 0.0, 1.0)
+        weight = jnp.maximum(weight, up * down)
+    return weight
+
+
 def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, noise: tuple[float, float] = (0.0, 0.0),
-                  noise_until: int | None = None):
+                  noise_windows: tuple[tuple[int, int], ...] | None = None):
     """A jitted ``record(keys (N,), *plan_args (N, ...)) -> (obs (N, T, Do), actions (N, T, A), success (N,),
     length (N,))``.
 
@@ -103,9 +119,9 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
     ``noise`` (position m, turn rad; Panda actions): the robot executes the plan's targets ``displaced`` by
     ``execution_noise`` while the recorded actions stay the plan's, so that the demos also show the way back to
     the plan from beside it (DART, Laskey et al. 2017): a policy imitating them learns to correct its own
-    drift instead of meeting states no demo visited. With ``noise_until`` (a waypoint of the plan) the noise
-    fades out over the NOISE_KNOT_STEPS before the plan reaches it and stays off after, so that what needs
-    millimetres (a grasp) is done as planned.
+    drift instead of meeting states no demo visited. With ``noise_windows`` (pairs of the plan's waypoints,
+    ``noise_weight``) the noise runs only between them, so that what needs millimetres (a grasp) is done as
+    planned.
     """
 
     def one(key: jax.Array, *plan_args):
@@ -120,8 +136,7 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
             action = target_at(p, t.astype(jnp.float32) + 1.0)  # where the robot should be after this step
             executed = action
             if noisy:
-                fade = 1.0 if noise_until is None else jnp.clip((p.arrive[noise_until] - t) / NOISE_KNOT_STEPS, 0.0, 1.0)
-                executed = displaced(action, fade * offsets[t])
+                executed = displaced(action, noise_weight(p.arrive, t, noise_windows) * offsets[t])
             stepped = env.step(state, executed)
             state = jax.tree.map(lambda a, b: jnp.where(finished, a, b), state, stepped)
             return (state, finished | stepped.done), (state.obs, action, finished)
@@ -138,9 +153,9 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
 def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_steps: int = 120,
                batch: int | None = None, speed: float = 1.0, progress: bool = True,
                min_success: float = 0.5, noise: tuple[float, float] = (0.0, 0.0),
-               noise_until: int | None = None) -> tuple[list[dict], dict]:
+               noise_windows: tuple[tuple[int, int], ...] | None = None) -> tuple[list[dict], dict]:
     """``num_demos`` successful demos [{"obs": (T, Do), "actions": (T, A)}] and the demonstrator's statistics;
-    ``noise``, ``noise_until``: ``make_recorder``'s.
+    ``noise``, ``noise_windows``: ``make_recorder``'s.
 
     Episodes are recorded ``batch`` at a time (default: all demos and a 10 % margin in one vmapped call).
     Failed episodes are discarded (success-filtered demos, as robomimic's); a demonstrator that fails more
@@ -149,7 +164,7 @@ def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_ste
     from tqdm.auto import tqdm
 
     batch = batch or num_demos + max(2, num_demos // 10)
-    record = make_recorder(env, plan, max_steps, speed, tuple(noise), noise_until)
+    record = make_recorder(env, plan, max_steps, speed, tuple(noise), noise_windows)
     key = jax.random.PRNGKey(seed)
     demos, tried, succeeded = [], 0, 0
     with tqdm(total=num_demos, desc="scripted demos", disable=not progress) as bar:

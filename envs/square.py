@@ -27,9 +27,6 @@ GRASP_HEIGHT = NUT_HALF_HEIGHT + 0.005  # the demonstrator's grasp above the tab
 # what demo_plan does: bump it where a change to the demonstrator changes its demos, so that demo files made
 # before are not read (sajax.experiment.demo_fingerprint); 2: the grasp moved to the handle's free middle
 DEMONSTRATOR_VERSION = 2
-# demo_plan's waypoint where the hand reaches its grasp: the demo noise is off from there (a grasp needs mm and
-# degrees: with 1 cm and 10 deg of noise throughout, 102 of 220 demos succeeded)
-NOISE_UNTIL = 2
 DEMO_MAX_STEPS = 260  # the longest scripted demo (pace 1.2, every segment at its longest) is about 230 steps
 
 
@@ -54,9 +51,14 @@ class SquareConfig:
     # None: the middle of the handle's part outside the ring (grasp_reach)
     grasp_reach: float | None = None
     # the demonstrator's: its targets executed displaced by a smooth noise of these stds (m, rad) while the
-    # demos record the undisplaced ones (scripted.make_recorder's noise: DART), faded out before the grasp
-    # (NOISE_UNTIL); (0, 0) plays the plan as is
-    demo_noise: tuple[float, float] = (0.0, 0.0)
+    # demos record the undisplaced ones (scripted.make_recorder's noise: DART), so that the demos show the
+    # way back to the plan: the unlifted grasps of SpeedAug's pre-trained policy go from 0.19 to 0.02 of its
+    # rollouts (docs/RESULTS.md); (0, 0) plays the plan as is
+    demo_noise: tuple[float, float] = (0.01, 0.17)
+    # where that noise runs: between these pairs of demo_plan's waypoints (scripted.noise_weight; 0 the start,
+    # 2 the hand at its grasp, 4 the nut lifted, 5 over the peg). Off for the grasp and the placing, which need
+    # millimetres and degrees: with 1 cm and 10 deg of noise throughout, 102 of 220 demos succeeded
+    demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
 
 
 def default_config() -> SquareConfig:
@@ -209,4 +211,5 @@ def make_demos(num_demos: int, seed: int = 0, *, cfg: SquareConfig | None = None
                progress: bool = True) -> tuple[list[dict], dict]:
     env = Square(cfg)
     return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=DEMO_MAX_STEPS,
-                               speed=speed, progress=progress, noise=env.cfg.demo_noise, noise_until=NOISE_UNTIL)
+                               speed=speed, progress=progress, noise=env.cfg.demo_noise,
+                               noise_windows=env.cfg.demo_noise_windows)

@@ -66,7 +66,7 @@ class Args:
     denoiser: Literal["unet", "mlp"] | None = None
     """noise predictor (the experiment's if unset)"""
     obs_encoder: tuple[int, ...] | None = None
-    """the MLP denoiser's obs encoder widths, e.g. 512 64 (the experiment's if unset: none)"""
+    """the MLP denoiser's obs encoder widths, e.g. 512 64 (the experiment's if unset; given without widths: none)"""
     policy: Literal["ddpm", "flow"] = "ddpm"
     """the policy's generative process: DDPM or flow matching (10 Euler steps)"""
     obs_history: int = 1
@@ -80,7 +80,10 @@ class Args:
     of the handle's part outside the ring, 0.0615; 0.054: the handle's centre)"""
     demo_noise: tuple[float, float] | None = None
     """Square only: the demonstrator executes its targets displaced by a smooth noise of these stds (m, rad),
-    recording the undisplaced ones (DART; square.SquareConfig.demo_noise), e.g. 0.01 0.17"""
+    recording the undisplaced ones (DART; square.SquareConfig.demo_noise, default 0.01 0.17; 0 0: none)"""
+    demo_noise_windows: tuple[int, ...] | None = None
+    """Square only: where that noise runs, as pairs of demo_plan's waypoints (default 0 2: from the start to the
+    grasp; 0 2 4 5 adds the carry, from the nut lifted to over the peg)"""
     demos: int | None = None
     """demos to generate when the demo file is missing (the experiment's if unset)"""
     demo_file: str | None = None
@@ -101,9 +104,14 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
     scene = {**(LEGACY_NUT if args.legacy_nut else {}),
              **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach}),
              **({} if args.demo_noise is None else {"demo_noise": tuple(args.demo_noise)})}
+    if args.demo_noise_windows is not None:
+        ends = tuple(args.demo_noise_windows)
+        if len(ends) % 2:
+            raise InputError(f"--demo-noise-windows takes pairs of waypoints, got {len(ends)} numbers")
+        scene["demo_noise_windows"] = tuple(zip(ends[::2], ends[1::2], strict=True))
     if scene:
         if args.task != "square":
-            raise InputError("--legacy-nut, --grasp-reach and --demo-noise are for --task square")
+            raise InputError("--legacy-nut, --grasp-reach, --demo-noise and --demo-noise-windows are for --task square")
         # the changed config keys the demo file too: these demos are made and kept apart
         task = dataclasses.replace(task, make_env=lambda: square.Square(square.SquareConfig(**scene)))
     return task
@@ -113,7 +121,8 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
     """Deterministic first episodes of ``episodes`` envs: success (E,), length (E,), initial yaw (E,), the
     object's path at chunk starts (E, C, 3) and while alive (E, C); for a task module with ``phases`` and
     ``goal_box`` (``phased``) also which of its PHASES each reached (E, P), whether the object was still lifted
-    at the end (E,), its closest approach in x, y to the goal's centre while lifted (E,; inf if never) and the
+    at the end (E,), its closest approach in x, y to the goal's centre while lifted (E,; inf if never), where
+    the episode left it (E, 3: x, y from the goal's centre, z above where it first came to rest) and the
     hand's ``grasp_offset`` from the demonstrator's grasp where the policy first closed the gripper (E, K),
     and at every chunk start that of the hand and of the chunk's first commanded action (E, C, K)."""
     num_chunks = math.ceil(env.time_limit / policy.exec_horizon)
@@ -151,6 +160,10 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
         low, high = (jnp.asarray(c, jnp.float32) for c in phased.goal_box(env))
         distance = jnp.linalg.norm(paths[..., :2] - (low + high) / 2, axis=-1)
         out["closest"] = jnp.min(jnp.where(inside[..., 0], distance, jnp.inf), axis=1)
+        # where each episode left the object: x, y from the goal's centre, z above where it first came to rest
+        rest = paths[:, min(1, paths.shape[1] - 1), 2]
+        end = jnp.take_along_axis(paths, last[:, None, None], axis=1)[:, 0]
+        out["end_offset"] = jnp.concatenate([end[:, :2] - (low + high) / 2, (end[:, 2] - rest)[:, None]], axis=1)
         # read at the first chunk start after the policy commanded the gripper shut (the hand holds still
         # while the fingers close); NaN where it never did
         first = jnp.argmax(closing, axis=1)
@@ -204,10 +217,10 @@ def demo_fit(policy, norms, params, demos, key: jax.Array) -> dict:
 def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[str, ...] = ()) -> dict:
     """One lane's numbers from its ``rollouts`` (NumPy arrays): success, execution time, success by initial yaw
     and, for a phased task, the phases reached and how the failures ended (never lifted, dropped, still held)
-    with the median closest approach (cm) of the failures that lifted and how far (cm, median) those that
-    never lifted moved the object; with ``offset_names`` too (the task's GRASP_OFFSET) the median size of each
-    grasp offset (mm, a turn in deg) of the successes and of the failures that never lifted, and the share of
-    rollouts that never closed the gripper."""
+    with the median closest approach (cm) of the failures that lifted, where those still holding it at the end
+    left it (mm, signed medians) and how far (cm, median) those that never lifted moved the object; with
+    ``offset_names`` too (the task's GRASP_OFFSET) the median size of each grasp offset (mm, a turn in deg) of
+    the successes and of the failures that never lifted, and the share of rollouts that never closed the gripper."""
     success, length = rollout["success"], rollout["length"]
     out = {"success_rate": float(success.mean()),
            "execution_time": float(length[success].mean()) if success.any() else float("nan"),
@@ -222,6 +235,10 @@ def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[s
                            "held to the end": float((failed & held).mean())}
         approach = rollout["closest"][failed & reached[:, 0]]
         out["failed_closest_cm"] = float(np.median(approach) * 100) if approach.size else float("nan")
+        # where the failures still holding the object left it (signed medians: a systematic miss shows its side)
+        left = rollout["end_offset"][failed & held] * 1000
+        out["held_end_mm"] = {axis: float(np.median(left[:, i])) if left.size else float("nan")
+                              for i, axis in enumerate(("x", "y", "up"))}
         # how far the grasps that never lifted moved the object: ~0 never touched it, cm pushed it aside
         unlifted = np.flatnonzero(never_lifted)
         if unlifted.size and rollout["paths"].shape[1] > 1:
@@ -365,7 +382,7 @@ def save_paths(out: str, result: dict, rollout: dict, box) -> None:
     success, initial yaw) and, for a task with a goal ``box``, <out>_paths.png (``plot_paths``)."""
     stem = os.path.splitext(out)[0]
     with atomic_path(f"{stem}_paths.npz") as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(f, **{k: rollout[k] for k in ("paths", "alive", "success", "yaw", "grasp_offset",
+        np.savez_compressed(f, **{k: rollout[k] for k in ("paths", "alive", "success", "yaw", "end_offset", "grasp_offset",
                                                             "hand_offsets", "commanded_offsets")
                                   if k in rollout},
                             lanes=np.asarray([f"{m} {s}" for m, s in result["lanes"]]))
@@ -394,6 +411,10 @@ def table(result: dict, point: dict) -> str:
                          f"{fit['rotation_deg']:.1f} deg (median); deg by initial yaw: "
                          + " ".join(f"{v:.0f}" for v in fit["rotation_deg_by_yaw"]) + "; deg by start step "
                          + " ".join(f"{t}: {v:.1f}" for t, v in zip(fit["starts"], fit["rotation_deg_by_start"])))
+        if not np.isnan(lane.get("held_end_mm", {}).get("x", np.nan)):  # some failures still held the object
+            lines.append(f"{method} {seed}, failures held to the end left the object (median, mm from the goal's "
+                         "centre; up: above where it came to rest): "
+                         + ", ".join(f"{axis} {value:+.1f}" for axis, value in lane["held_end_mm"].items()))
         if "grasp_offset" in lane:
             lines.append(f"{method} {seed}, median grasp offsets: " + "; ".join(
                 f"{group} " + ", ".join(f"{name} {value:.1f}" for name, value in sizes.items())

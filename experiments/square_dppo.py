@@ -4,7 +4,8 @@
     python experiments/square_dppo.py --seeds 1 --smoke --out runs/square_smoke   # CPU-sized check
     python experiments/square_dppo.py --denoiser unet                 # the paper's U-Net ([64, 128] channels)
 
-The first run writes 200 scripted demos to runs/demos/square_<fingerprint>.hdf5 (envs/square.py: demo_plan).
+The first run writes 200 scripted demos to runs/demos/square_<fingerprint>.hdf5 (envs/square.py: demo_plan,
+executed with DART noise up to the grasp: SquareConfig.demo_noise).
 Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
 """
 
@@ -23,9 +24,11 @@ EXPERIMENT = Experiment(
     demonstrator_version=square.DEMONSTRATOR_VERSION,
     obs_keys=panda.OBS_KEYS,
     obs_splits=square.OBS_SPLITS,
-    # The paper's horizons; an MLP denoiser as in DPPO's robomimic configs (--denoiser unet: the paper's U-Net).
+    # The paper's horizons; an MLP denoiser with an obs encoder, as in DPPO's robomimic configs (--denoiser unet:
+    # the paper's U-Net). The encoder sharpens the grasp's first decision: pre-trained success 0.30 -> 0.84
+    # (No-Accel, 1 seed, 64 rollouts; docs/RESULTS.md).
     policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512),
-                      channels=(64, 128)),
+                      mlp_obs_dims=(512, 64), channels=(64, 128)),
     # 100K steps: at 10K the pre-trained policies succeed in 0-3 % of rollouts, at 100K in 25-28 % (docs/RESULTS.md)
     pretrain=pretrain.PretrainConfig(steps=100_000, lr=3e-4, lr_final=1e-5),
     # 1024 envs x 8 chunks x 8 actions = 64K env steps per iteration (the paper: 61440 / batch 3840).

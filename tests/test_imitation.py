@@ -20,6 +20,8 @@ def rollout():
             "reached": np.asarray([[True, True], [True, False], [True, True], [False, False]]),
             "lifted_at_end": np.asarray([False, False, True, False]),
             "closest": np.asarray([0.0, 0.04, 0.02, np.inf]),
+            # where each left the object (x, y from the goal's centre, up from its rest; m): the held one on the peg's top
+            "end_offset": np.asarray([[0.0, 0.0, 0.0], [0.1, 0.1, 0.0], [0.02, -0.001, 0.11], [0.2, 0.0, 0.0]]),
             "paths": np.zeros((4, 2, 3), np.float32), "alive": np.ones((4, 2), bool),
             # (along, across, up m, turn rad) where each first closed the gripper; the last never closed it
             "grasp_offset": np.asarray([[0.001, -0.002, 0.0, 0.05], [0.0] * 4, [0.0] * 4, [np.nan] * 4])}
@@ -32,6 +34,7 @@ def test_summarise_counts_phases_failures_and_success_by_initial_yaw():
     assert out["failures"] == {"never lifted": 0.25, "dropped": 0.25, "held to the end": 0.25}
     assert np.isclose(out["failed_closest_cm"], 3.0)  # the median of the two failures that lifted: 4 and 2 cm
     assert out["unlifted_moved_cm"] == 0.0  # the one never lifted stayed where it landed
+    np.testing.assert_allclose(list(out["held_end_mm"].values()), [20.0, -1.0, 110.0])  # the held one's, signed
     pushed = {**rollout(), "paths": np.zeros((4, 3, 3), np.float32), "alive": np.ones((4, 3), bool)}
     pushed["paths"][3, 0] = (0.3, 0.0, 0.9)  # falling at its reset: not counted as moved
     pushed["paths"][3, 2, :2] = (0.03, 0.04)
@@ -58,16 +61,22 @@ def test_rollouts_are_saved_and_drawn_beside_the_json(tmp_path):
 
 
 def test_scene_options_change_the_square_env_and_its_demo_file():
-    """--legacy-nut, --grasp-reach and --demo-noise build Square from a changed config, whose demos go to a file of
+    """--legacy-nut, --grasp-reach, --demo-noise and --demo-noise-windows build Square from a changed config, whose demos go to a file of
     their own; they are refused for another task."""
     default = imitation.chosen_experiment(imitation.Args())
     centre = imitation.chosen_experiment(imitation.Args(grasp_reach=0.054))
     env, centre_env = default.make_env(), centre.make_env()
     assert square.grasp_reach(centre_env) == 0.054 and square.grasp_reach(env) == pytest.approx(0.0615)
     assert experiment.default_demo_file(centre, centre_env) != experiment.default_demo_file(default, env)
-    noisy = imitation.chosen_experiment(imitation.Args(demo_noise=(0.01, 0.17)))
-    assert noisy.make_env().cfg.demo_noise == (0.01, 0.17)
-    assert experiment.default_demo_file(noisy, noisy.make_env()) != experiment.default_demo_file(default, env)
+    assert env.cfg.demo_noise == (0.01, 0.17)  # DART demos by default
+    clean = imitation.chosen_experiment(imitation.Args(demo_noise=(0.0, 0.0)))
+    assert clean.make_env().cfg.demo_noise == (0.0, 0.0)
+    assert experiment.default_demo_file(clean, clean.make_env()) != experiment.default_demo_file(default, env)
+    carried = imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4, 5)))
+    assert carried.make_env().cfg.demo_noise_windows == ((0, 2), (4, 5))
+    assert experiment.default_demo_file(carried, carried.make_env()) != experiment.default_demo_file(default, env)
+    with pytest.raises(InputError, match="pairs of waypoints"):
+        imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4)))
     legacy = imitation.chosen_experiment(imitation.Args(legacy_nut=True, grasp_reach=0.054)).make_env()
     assert legacy.cfg.drop_height == 0.02 and legacy.cfg.grasp_reach == 0.054
     with pytest.raises(InputError, match="for --task square"):

@@ -145,7 +145,7 @@ def test_lift_experiment_runs_end_to_end(tmp_path, monkeypatch):
 
     monkeypatch.chdir(tmp_path)
     args = runconfig.Args(method=("speedaug", "noaccel"), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
-    results = pipeline.run(experiment.load("lift"), args)
+    results = pipeline.run(experiment.load("lift"), runconfig.resolve(experiment.load("lift"), args))
     assert [p.name for p in (tmp_path / "runs" / "demos").iterdir()][0].endswith("_smoke.hdf5")  # never the full run's file
     saved = json.load(open(tmp_path / "out" / "results.json"))
     for method in ("speedaug", "noaccel"):
@@ -200,9 +200,26 @@ def test_execution_noise_displaces_what_runs_not_what_is_recorded():
     assert steps <= 4 * 0.01 / scripted.NOISE_KNOT_STEPS + 1e-6  # smooth: linear between knots 2 stds apart at most
 
 
-def test_execution_noise_fades_out_before_the_waypoint_it_ends_at():
-    """noise_until: full until NOISE_KNOT_STEPS before the plan reaches that waypoint (step 20 here), none after."""
+def test_execution_noise_runs_only_inside_its_windows():
+    """noise_windows: a window (a, b) is full from waypoint a until NOISE_KNOT_STEPS before waypoint b, ramps up
+    over the NOISE_KNOT_STEPS before a and down over those before b; where windows overlap the larger weight
+    holds; a window that is not a pair of the plan's waypoints in order is refused."""
+    k = scripted.NOISE_KNOT_STEPS
+    arrive = jnp.asarray([0.0, 3.0 * k, 6.0 * k])
+    t = jnp.arange(7 * k, dtype=jnp.float32)
+    middle = np.asarray(scripted.noise_weight(arrive, t, ((1, 2),)))
+    expected = np.interp(np.asarray(t), [0, 2 * k, 3 * k, 5 * k, 6 * k, 7 * k], [0, 0, 1, 1, 0, 0])
+    np.testing.assert_allclose(middle, expected, atol=1e-6)
+    first = np.asarray(scripted.noise_weight(arrive, t, ((0, 1),)))  # full from the start: nothing before it
+    np.testing.assert_allclose(first, np.interp(np.asarray(t), [0, 2 * k, 3 * k], [1, 1, 0]), atol=1e-6)
+    both = np.asarray(scripted.noise_weight(arrive, t, ((0, 1), (1, 2))))
+    np.testing.assert_allclose(both, np.maximum(first, middle), atol=1e-6)
+    assert float(scripted.noise_weight(arrive, t[0], None)) == 1.0
+    for bad in ((1, 1), (2, 1), (0, 3)):
+        with pytest.raises(ValueError, match="noise window"):
+            scripted.noise_weight(arrive, t, (bad,))
+    # the recorder executes it: displaced until NOISE_KNOT_STEPS before the plan's second waypoint (step 20), not after
     keys = jax.random.split(jax.random.key(1), 4)
-    obs, actions, _, _ = scripted.make_recorder(EchoEnv(), echo_plan, 30, noise=(0.01, 0.1), noise_until=1)(keys)
+    obs, actions, _, _ = scripted.make_recorder(EchoEnv(), echo_plan, 30, noise=(0.01, 0.1), noise_windows=((0, 1),))(keys)
     moved = np.linalg.norm(np.asarray(obs[:, 1:, :3] - actions[:, :-1, :3]), axis=-1)  # step t's displacement
     assert moved[:, :10].mean() > 0.004 and np.allclose(moved[:, 20:], 0.0, atol=1e-6)
