@@ -1,4 +1,4 @@
-"""Throughput of every task: env control steps/s, raw physics, the DPPO loop, pre-training; one JSON + a table.
+"""Throughput of every task: env control steps/s, raw physics, the DPPO and PA-RL loops, pre-training; one JSON + a table.
 
     python benchmarks/run.py --out runs/bench.json                 # GPU: 1k / 4k / 16k envs, every task (+ bench.png)
     python benchmarks/run.py --tasks lift --envs 4096 --denoisers unet
@@ -7,6 +7,7 @@
     python benchmarks/run.py --tasks square --skip raw dppo pretrain --timestep 0.005     # coarser physics preset
     python benchmarks/run.py --tasks square --skip dppo pretrain --impl warp              # MuJoCo Warp's physics
     python benchmarks/run.py --tasks square --skip pretrain --impl warp --warp-graph-mode WARP_STAGED
+    python benchmarks/run.py --tasks lift --envs 1024 4096 --skip env pretrain --parl   # PA-RL's iteration beside DPPO's
 
 Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
 the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
@@ -36,7 +37,7 @@ import tyro
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import rotations
-from sajax import data, dppo, experiment, platform, pretrain, report
+from sajax import data, dppo, experiment, parl, platform, pretrain, report
 from sajax.checkpoint import Checkpointer
 from sajax.io import write_json
 from sajax.policy import PolicySpec
@@ -150,6 +151,21 @@ def dppo_loop(task: experiment.Experiment, spec, env, norms, num_envs: int, repe
             "minibatch_size": cfg.minibatch_size, **graphs}
 
 
+def parl_loop(task: experiment.Experiment, spec, env, norms, num_envs: int, repeats: int = 2) -> dict:
+    """A PA-RL iteration (``parl.make_parl``) at the experiment's PA-RL settings: its critic and distillation
+    steps grow with the transitions collected (UTD), so at large env counts the updates dominate."""
+    cfg = dataclasses.replace(task.parl, num_envs=num_envs)
+    transitions = num_envs * cfg.steps_per_iter
+    cfg = dataclasses.replace(cfg, capacity=max(cfg.capacity, transitions))  # an iteration must fit the buffer
+    init, iterate = parl.make_parl(cfg, spec, env, norms)
+    state = jax.jit(init)(jax.random.key(0), spec.init(jax.random.key(1)))
+    first, warm, _, graphs = timed(jax.jit(iterate), state, repeats=repeats, warp=on_warp(env))
+    return {"envs": num_envs, "compile_s": first - warm, "iteration_s": warm,
+            "env_steps_per_s": transitions * spec.exec_horizon / warm,
+            "critic_steps_per_iteration": cfg.critic_utd * transitions,
+            "policy_steps_per_iteration": cfg.policy_utd * transitions, **graphs}
+
+
 def synthetic_dataset(env, num_demos: int = 20, length: int = 50) -> data.ChunkDataset:
     """Random demos of the env's sizes: pre-training speed does not depend on what the numbers are."""
     rng = np.random.default_rng(0)
@@ -179,8 +195,8 @@ def pretrain_rate(spec: PolicySpec, dataset, seeds: int, repeats: int = 2) -> di
 
 
 def parts(name: str, task: experiment.Experiment, skip, denoisers, envs, max_contact_points: int | None = None,
-          timestep: float | None = None, impl: str = "jax",
-          warp_graph_mode: str | None = None) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
+          timestep: float | None = None, impl: str = "jax", warp_graph_mode: str | None = None,
+          with_parl: bool = False) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
     """(row key, measure(size) -> row, sizes) for every part of one task's benchmark, in the order they run."""
     if BENCH[name]["action"] is robot_action:  # the physics options change robot scenes (the maze has none)
         task = experiment.with_physics(task, timestep, max_contact_points, impl, max(envs), warp_graph_mode)
@@ -195,6 +211,8 @@ def parts(name: str, task: experiment.Experiment, skip, denoisers, envs, max_con
         spec = dataclasses.replace(task.policy, denoiser=denoiser)
         if "dppo" not in skip:
             todo.append((f"dppo_{denoiser}", functools.partial(dppo_loop, task, spec, env, norms), envs))
+        if with_parl:
+            todo.append((f"parl_{denoiser}", functools.partial(parl_loop, task, spec, env, norms), envs))
         if "pretrain" not in skip:
             todo.append((f"pretrain_{denoiser}", functools.partial(pretrain_rate, spec, dataset), (1, 4)))
     return todo
@@ -203,6 +221,8 @@ def parts(name: str, task: experiment.Experiment, skip, denoisers, envs, max_con
 HEADERS = {"env": "env control steps/s (compile s), robot scenes also | raw physics control steps/s, env / raw",
            "dppo": "DPPO loop, {denoiser} denoiser: env steps/s (iteration s = rollout s + update s, compile s, "
                    "updates / iteration)",
+           "parl": "PA-RL loop, {denoiser} denoiser: env steps/s (iteration s, compile s, critic + distillation "
+                   "steps / iteration)",
            "pretrain": "pre-training, {denoiser} denoiser: grad steps/s per seed (compile s, one checkpoint's save s "
                        "and MB)"}
 
@@ -222,6 +242,9 @@ def format_row(key: str, r: dict) -> str:
     if key.startswith("dppo_"):
         return (f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f} = {r['rollout_s']:.3f}"
                 f" + {r['update_s']:.3f}, {r['compile_s']:.1f}, {r['updates_per_iteration']})") + captures(r, iteration="")
+    if key.startswith("parl_"):
+        return (f"  {r['envs']:>6} envs  {r['env_steps_per_s']:>12,.0f}  ({r['iteration_s']:.3f}, {r['compile_s']:.1f}, "
+                f"{r['critic_steps_per_iteration']:,} + {r['policy_steps_per_iteration']:,})") + captures(r, iteration="")
     return (f"  x{r['seeds']} seeds  {r['grad_steps_per_s_per_seed']:>12,.0f}  ({r['compile_s']:.1f}, "
             f"{r['save_s']:.2f} s {r['state_mb']:.0f} MB)")
 
@@ -233,9 +256,12 @@ class Args:
     envs: tuple[int, ...] = (1024, 4096, 16384)
     """env counts"""
     denoisers: tuple[Literal["mlp", "unet"], ...] = ("mlp", "unet")
-    """the denoisers of the DPPO and pre-training rows"""
+    """the denoisers of the DPPO, PA-RL and pre-training rows"""
     skip: tuple[Literal["env", "raw", "dppo", "pretrain"], ...] = ()
     """parts not to run (raw: the raw physics beside the env step)"""
+    parl: bool = False
+    """also time a PA-RL iteration per denoiser: its updates grow with the transitions (Square's UTD 8 at 4096
+    envs: 295K critic steps an iteration), so it is asked for, not run by default"""
     max_contact_points: int | None = None
     """robot scenes: cap MJX's contacts per condim group (envs.panda.PandaConfig)"""
     timestep: float | None = None
@@ -262,7 +288,7 @@ def main(argv: list[str] | None = None) -> dict:
         task = experiment.load(name)
         row = results["tasks"][name] = {}
         for key, measure, sizes in parts(name, task, args.skip, args.denoisers, args.envs, args.max_contact_points,
-                                            args.timestep, args.impl, args.warp_graph_mode):
+                                            args.timestep, args.impl, args.warp_graph_mode, args.parl):
             row[key] = []
             print(f"\n{name}, {HEADERS[key.split('_')[0]].format(denoiser=key.partition('_')[2])}", flush=True)
             for size in sizes:
@@ -275,12 +301,13 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 def plot(path: str, results: dict) -> None:
-    """Control steps/s against env count, one panel per task: env, raw physics and each DPPO loop."""
+    """Control steps/s against env count, one panel per task: env, raw physics and each DPPO and PA-RL loop."""
     tasks = results["tasks"]
     fig, axes = report.subplots(1, len(tasks), figsize=(4.5 * len(tasks), 3.8), squeeze=False)
     for ax, (name, row) in zip(axes[0], tasks.items()):
         lines = {"env step": ("env", "steps_per_s"), "raw MJX physics": ("env", "raw_steps_per_s"),
-                 **{f"DPPO loop ({key.split('_')[1]})": (key, "env_steps_per_s") for key in row if key.startswith("dppo_")}}
+                 **{f"{algo} loop ({key.split('_')[1]})": (key, "env_steps_per_s")
+                    for prefix, algo in (("dppo_", "DPPO"), ("parl_", "PA-RL")) for key in row if key.startswith(prefix)}}
         for label, (part, field) in lines.items():
             points = [(r["envs"], r[field]) for r in row.get(part, []) if field in r]
             if points:

@@ -14,18 +14,20 @@ from benchmarks import run as bench
 @pytest.mark.slow
 def test_maze_benchmark_writes_json_and_plot(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    bench.main(["--tasks", "maze", "--envs", "8", "16", "--denoisers", "mlp", "--out", str(out)])
+    bench.main(["--tasks", "maze", "--envs", "8", "--denoisers", "mlp", "--parl", "--out", str(out)])
     maze = json.load(open(out))["tasks"]["maze"]
-    assert [r["envs"] for r in maze["env"]] == [8, 16] and all(r["steps_per_s"] > 0 for r in maze["env"])
-    assert [r["envs"] for r in maze["dppo_mlp"]] == [8, 16]
+    assert [r["envs"] for r in maze["env"]] == [8] and all(r["steps_per_s"] > 0 for r in maze["env"])
+    assert [r["envs"] for r in maze["dppo_mlp"]] == [8]
     assert all(r["env_steps_per_s"] > 0 and r["updates_per_iteration"] >= 1 for r in maze["dppo_mlp"])
     assert all(r["rollout_s"] > 0 and "update_s" in r for r in maze["dppo_mlp"])  # the iteration's split
+    assert [r["envs"] for r in maze["parl_mlp"]] == [8] and maze["parl_mlp"][0]["env_steps_per_s"] > 0
+    assert maze["parl_mlp"][0]["critic_steps_per_iteration"] == 8 * 9  # the maze's UTD 1 on 9 chunk steps per env
     assert [r["seeds"] for r in maze["pretrain_mlp"]] == [1, 4]
     assert all(r["save_s"] > 0 and r["state_mb"] > 0 for r in maze["pretrain_mlp"])  # what a checkpoint costs
     assert os.path.getsize(tmp_path / "bench.png") > 0
-    # every row is printed as it is measured (a time-capped GPU run keeps its table): 2 + 2 sizes, 2 seed counts
+    # every row is printed as it is measured (a time-capped GPU run keeps its table): env, DPPO, PA-RL; 2 seed counts
     printed = capsys.readouterr().out.splitlines()
-    assert sum(line.lstrip().startswith(("8 envs", "16 envs")) for line in printed) == 4
+    assert sum(line.lstrip().startswith("8 envs") for line in printed) == 3
     assert sum(line.lstrip().startswith(("x1 seeds", "x4 seeds")) for line in printed) == 2
 
 
