@@ -111,7 +111,6 @@ def runs(tmp_path_factory):
     try:
         task = tiny_task()
         whole = cli.main(task, TINY_ARGV + ["--out", str(root / "whole")])
-        again = cli.main(task, TINY_ARGV + ["--out", str(root / "again")])
         delay_s = random.uniform(0.0, 1.0)  # a random point of the last iterations (or after the end)
         status = killed_run(root / "killed", delay_s)
         assert status in (0, -signal.SIGKILL), status
@@ -127,7 +126,7 @@ def runs(tmp_path_factory):
         resumed_from_0 = cli.main(edited, ["--resume", str(root / "killed0")])
     finally:
         os.chdir(cwd)
-    return root, whole, again, resumed, resumed_from_0, f"killed {delay_s:.2f} s after its iteration-2 checkpoint"
+    return root, whole, resumed, resumed_from_0, f"killed {delay_s:.2f} s after its iteration-2 checkpoint"
 
 
 def log_rows(log_path):
@@ -143,14 +142,11 @@ def curves(results):
 
 
 @pytest.mark.slow
-def test_same_seed_same_results(runs):
-    _, whole, again, *_ = runs
-    assert curves(whole) == curves(again)
-
-
-@pytest.mark.slow
 def test_interrupted_and_resumed_run_matches_the_uninterrupted_one(runs):
-    root, whole, _, resumed, resumed_from_0, when = runs
+    """Killed at a random point and resumed with no other flag, or resumed from its iteration-0 checkpoint: the
+    curves and log.csv are the uninterrupted run's. (Each resumed run also repeats the uninterrupted one's
+    pre-training and iterations in another process, from the same seed: same seed, same results.)"""
+    root, whole, resumed, resumed_from_0, when = runs
     for out, results in (("killed", resumed), ("killed0", resumed_from_0)):
         assert curves(results) == curves(whole), (out, when)
         rows = log_rows(root / out / "log.csv")

@@ -10,6 +10,7 @@ from conftest import success_with_object_at
 
 import sajax  # noqa: F401
 from envs import panda, rotations, square
+from experiments import square_stages
 
 NUM = 4
 
@@ -80,6 +81,27 @@ def test_phases_follow_the_nut_from_the_table_to_the_peg(env):
     np.testing.assert_array_equal(np.asarray(square.phases(env, path)),
                                   [[False, False, False], [False, False, False], [True, False, False], [True, True, False],
                                    [False, False, True]])
+
+
+def test_stages_are_tallied_nested_from_the_nuts_paths(env):
+    """square_stages.reached_stages: each stage counts the episodes whose nut got there while alive (a success
+    also counts as in the success region, which it may leave between two reads); a stage is reached by no more
+    episodes than the one before. (The demonstrator gets through every stage: its demos succeed, the smoke run.)"""
+    rest, peg = 0.82 + square.NUT_HALF_HEIGHT, (0.23, 0.10)
+    side, over, around = [-0.11, 0.17, rest + 0.1], [*peg, rest + 0.1], [*peg, rest + 0.005]
+    table = [-0.11, 0.17, rest]
+    paths = np.asarray([[table, side, over, around],  # placed
+                        [table, side, over, over],  # held over the peg to the end
+                        [table, side, over, over],  # lifted, then ended: over the peg only in the next episode
+                        [table, table, table, table],  # never lifted
+                        [table, side, over, table]])  # succeeded between two reads, its last read elsewhere
+    alive = np.ones((4, 5), bool)
+    alive[2:, 2] = False
+    reached = square_stages.reached_stages(env, jnp.asarray(paths.swapaxes(0, 1), jnp.float32), alive,
+                                           np.asarray([True, False, False, False, True]))
+    assert reached == {"lifted": 0.8, "over the peg, lifted": 0.6, "in the success region": 0.4, "success": 0.4}
+    values = list(reached.values())
+    assert values == sorted(values, reverse=True)
 
 
 def test_robosuite_nut_material_and_the_legacy_one(env):

@@ -37,13 +37,3 @@ def test_square_experiment_smoke(tmp_path, monkeypatch):
     lanes, env, policy, params, _, steps = square_stages.pretrained_lanes(str(tmp_path / "out"), None)
     assert lanes == [("speedaug", 0), ("noaccel", 0)] and steps == 100 and env.time_limit == 40
     assert jax.tree.leaves(params)[0].shape[0] == 2 and policy.denoiser == "mlp"
-
-
-@pytest.mark.slow
-def test_demonstrator_stages_are_nested(env):
-    """experiments/square_stages.py --demonstrator: each stage is reached by no more episodes than the one before,
-    and at its demo pace the demonstrator gets through all of them (the demos themselves: the smoke test above)."""
-    # few episodes: on CPU the recorder's 260 steps cost seconds per episode (plus 15 s compiling)
-    reached = square_stages.demonstrator_stages(env, 1.0, 4, jax.random.key(0))
-    values = [reached[name] for name in square_stages.STAGES]
-    assert values == sorted(values, reverse=True) and values[-1] > 0, reached
