@@ -43,6 +43,11 @@ class CanConfig:
     release_distance: float = 0.0424
     wall_top: float = 0.92
     time_limit: int = 400
+    # the demonstrator's DART noise (square.SquareConfig's): targets executed displaced by a smooth noise of
+    # these stds (m, rad), the plan's recorded; between these pairs of demo_plan's waypoints (0 the start, 2 the
+    # hand at its grasp, 4 the can lifted, 5 over the goal); (0, 0) plays the plan as is
+    demo_noise: tuple[float, float] = (0.0, 0.0)
+    demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
 
 
 def default_config() -> CanConfig:
@@ -137,4 +142,4 @@ def make_demos(num_demos: int, seed: int = 0, *, cfg: CanConfig | None = None, s
                progress: bool = True) -> tuple[list[dict], dict]:
     env = Can(cfg)
     return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=220, speed=speed,
-                               progress=progress)
+                               progress=progress, noise=env.cfg.demo_noise, noise_windows=env.cfg.demo_noise_windows)

@@ -79,11 +79,11 @@ class Args:
     """Square only: where the demonstrator closes on the handle, m from the nut's centre (default: the middle
     of the handle's part outside the ring, 0.0615; 0.054: the handle's centre)"""
     demo_noise: tuple[float, float] | None = None
-    """Square only: the demonstrator executes its targets displaced by a smooth noise of these stds (m, rad),
-    recording the undisplaced ones (DART; square.SquareConfig.demo_noise, default 0.01 0.17; 0 0: none)"""
+    """Square and Can: the demonstrator executes its targets displaced by a smooth noise of these stds (m, rad),
+    recording the undisplaced ones (DART; the task config's demo_noise: Square's 0.01 0.17, Can's 0 0: none)"""
     demo_noise_windows: tuple[int, ...] | None = None
-    """Square only: where that noise runs, as pairs of demo_plan's waypoints (default 0 2: from the start to the
-    grasp; 0 2 4 5 adds the carry, from the nut lifted to over the peg)"""
+    """Square and Can: where that noise runs, as pairs of demo_plan's waypoints (default 0 2: from the start to
+    the grasp; 0 2 4 5 adds the carry, from the object lifted to over the goal)"""
     demos: int | None = None
     """demos to generate when the demo file is missing (the experiment's if unset)"""
     demo_file: str | None = None
@@ -102,18 +102,22 @@ LEGACY_NUT = dict(nut_material=(("density", "1000"),), drop_height=0.02)
 def chosen_experiment(args: Args) -> experiment.Experiment:
     task = experiment.load(args.task)
     scene = {**(LEGACY_NUT if args.legacy_nut else {}),
-             **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach}),
-             **({} if args.demo_noise is None else {"demo_noise": tuple(args.demo_noise)})}
+             **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach})}
+    if scene and args.task != "square":
+        raise InputError("--legacy-nut and --grasp-reach are for --task square")
+    if args.demo_noise is not None:
+        scene["demo_noise"] = tuple(args.demo_noise)
     if args.demo_noise_windows is not None:
         ends = tuple(args.demo_noise_windows)
         if len(ends) % 2:
             raise InputError(f"--demo-noise-windows takes pairs of waypoints, got {len(ends)} numbers")
         scene["demo_noise_windows"] = tuple(zip(ends[::2], ends[1::2], strict=True))
     if scene:
-        if args.task != "square":
-            raise InputError("--legacy-nut, --grasp-reach, --demo-noise and --demo-noise-windows are for --task square")
+        if args.task not in PHASED:
+            raise InputError("--demo-noise and --demo-noise-windows are for --task square and --task can")
         # the changed config keys the demo file too: these demos are made and kept apart
-        task = dataclasses.replace(task, make_env=lambda: square.Square(square.SquareConfig(**scene)))
+        env_class, config_class = {"square": (square.Square, square.SquareConfig), "can": (can.Can, can.CanConfig)}[args.task]
+        task = dataclasses.replace(task, make_env=lambda: env_class(config_class(**scene)))
     return task
 
 

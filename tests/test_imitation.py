@@ -60,9 +60,9 @@ def test_rollouts_are_saved_and_drawn_beside_the_json(tmp_path):
     assert (tmp_path / "run_paths.png").stat().st_size > 0
 
 
-def test_scene_options_change_the_square_env_and_its_demo_file():
-    """--legacy-nut, --grasp-reach, --demo-noise and --demo-noise-windows build Square from a changed config, whose demos go to a file of
-    their own; they are refused for another task."""
+def test_scene_options_change_the_env_and_its_demo_file():
+    """--legacy-nut, --grasp-reach, --demo-noise and --demo-noise-windows build Square (the last two also Can) from
+    a changed config, whose demos go to a file of their own; they are refused for another task."""
     default = imitation.chosen_experiment(imitation.Args())
     centre = imitation.chosen_experiment(imitation.Args(grasp_reach=0.054))
     env, centre_env = default.make_env(), centre.make_env()
@@ -77,6 +77,13 @@ def test_scene_options_change_the_square_env_and_its_demo_file():
     assert experiment.default_demo_file(carried, carried.make_env()) != experiment.default_demo_file(default, env)
     with pytest.raises(InputError, match="pairs of waypoints"):
         imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4)))
+    can_default, can_dart = (imitation.chosen_experiment(imitation.Args(task="can", **noise)).make_env()
+                             for noise in ({}, {"demo_noise": (0.01, 0.17)}))  # Can's demos: noise-free by default
+    assert can_default.cfg.demo_noise == (0.0, 0.0) and can_dart.cfg.demo_noise == (0.01, 0.17)
+    can_task = experiment.load("can")
+    assert experiment.default_demo_file(can_task, can_dart) != experiment.default_demo_file(can_task, can_default)
+    with pytest.raises(InputError, match="for --task square and --task can"):
+        imitation.chosen_experiment(imitation.Args(task="lift", demo_noise=(0.01, 0.17)))
     legacy = imitation.chosen_experiment(imitation.Args(legacy_nut=True, grasp_reach=0.054)).make_env()
     assert legacy.cfg.drop_height == 0.02 and legacy.cfg.grasp_reach == 0.054
     with pytest.raises(InputError, match="for --task square"):
