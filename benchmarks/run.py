@@ -9,7 +9,7 @@
     python benchmarks/run.py --tasks square --skip pretrain --impl warp --warp-graph-mode WARP_STAGED
     python benchmarks/run.py --tasks lift --envs 1024 4096 --skip env pretrain --parl   # PA-RL's iteration beside DPPO's
 
-Each task's policy and DPPO settings are those of its experiment file (experiments/<task>_dppo.py); only
+Each task's policy, DPPO and PA-RL settings are those of its experiment file (experiments/<task>_dppo.py); only
 the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
 iteration does at most 100 updates at any env count (both reported); at CPU sizes it shrinks to an
 iteration. The DPPO row also times the rollout alone (physics and the denoising passes), so that the rest

@@ -56,8 +56,8 @@ class SquareConfig:
     # rollouts (docs/RESULTS.md); (0, 0) plays the plan as is
     demo_noise: tuple[float, float] = (0.01, 0.17)
     # where that noise runs: between these pairs of demo_plan's waypoints (scripted.noise_weight; 0 the start,
-    # 2 the hand at its grasp, 4 the nut lifted, 5 over the peg). Off for the grasp and the placing, which need
-    # millimetres and degrees: with 1 cm and 10 deg of noise throughout, 102 of 220 demos succeeded
+    # 2 the hand at its grasp, 4 the nut lifted, 5 over the peg). By default up to the grasp only: the grasp and
+    # the placing need millimetres and degrees (with 1 cm and 10 deg of noise throughout, 102 of 220 demos succeeded)
     demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
 
 
