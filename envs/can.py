@@ -77,6 +77,11 @@ class Can(PandaTask):
         inside = jnp.all((pos > jnp.asarray(self.cfg.goal_low)) & (pos < jnp.asarray(self.cfg.goal_high)))
         return inside & self.released(physics, self.cfg.release_distance)
 
+    def goal_position(self, physics: PandaPhysics) -> jax.Array:
+        """The goal quadrant's centre, the can standing on bin 2's floor."""
+        low, high = jnp.asarray(self.cfg.goal_low), jnp.asarray(self.cfg.goal_high)
+        return jnp.concatenate([(low[:2] + high[:2]) / 2, jnp.asarray([self.cfg.floor_height + CAN_HALF_HEIGHT])])
+
 
 PHASES = ("lifted", "over the goal quadrant, lifted", "in the goal region")
 LIFTED = 0.05  # m of can above its resting height that count as lifted

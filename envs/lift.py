@@ -60,6 +60,10 @@ class Lift(PandaTask):
     def success(self, physics: PandaPhysics) -> jax.Array:
         return self.object_pose(physics)[0][2] > self.cfg.table_height + self.cfg.lift_height
 
+    def goal_position(self, physics: PandaPhysics) -> jax.Array:
+        """Straight above where the cube is, 2 cm past the success height."""
+        return self.object_pose(physics)[0].at[2].set(self.cfg.table_height + self.cfg.lift_height + 0.02)
+
 
 def demo_plan(env: Lift, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:
     """Above the cube, down, close, lift: a careful operator's Lift demo (about 48 steps at speed 1).

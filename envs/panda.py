@@ -318,6 +318,14 @@ class PandaTask:
     def success(self, physics: PandaPhysics) -> jax.Array:
         raise NotImplementedError
 
+    def goal_position(self, physics: PandaPhysics) -> jax.Array:
+        """Where the object's centre should end (3,), for shaped rewards (envs.shaping)."""
+        raise NotImplementedError
+
+    def grasp_point(self, physics: PandaPhysics) -> jax.Array:
+        """Where the hand grasps the object (3,), for shaped rewards: its centre unless the task says otherwise."""
+        return self.object_pose(physics)[0]
+
     @staticmethod
     def random_flat_pose(key: jax.Array, x_range: tuple[float, float], y_range: tuple[float, float],
                          z: jax.Array) -> tuple[jax.Array, jax.Array]:

@@ -91,6 +91,15 @@ class Square(PandaTask):
                   & (pos[2] < cfg.table_height + cfg.on_peg_height))
         return on_peg & self.released(physics, cfg.release_distance)
 
+    def goal_position(self, physics: PandaPhysics) -> jax.Array:
+        """Around the peg, the nut lying on the table."""
+        return jnp.concatenate([self.peg_xy, jnp.asarray([self.cfg.table_height + NUT_HALF_HEIGHT])])
+
+    def grasp_point(self, physics: PandaPhysics) -> jax.Array:
+        """Where demo_plan closes on the handle (grasp_reach along it from the nut's centre), at the nut's height."""
+        pos, quat = self.object_pose(physics)
+        return pos + grasp_reach(self) * handle_axes(rotations.yaw_of(quat))[0]
+
 
 PHASES = ("lifted", "over the peg, lifted", "in the success region")
 # m of nut above its resting height that count as lifted: above the 6 cm it is dropped from at reset, which

@@ -3,6 +3,7 @@ the baseline that pre-training is measured against (on the maze it wins: docs/RE
 
     python experiments/brax_ppo.py --task maze --seeds 2 --num-timesteps 200000 --out runs/brax_maze
     python experiments/brax_ppo.py --task lift --seeds 4 --num-envs 2048 --num-timesteps 20000000   # GPU
+    python experiments/brax_ppo.py --task lift --reward shaped ...   # dense reach / goal terms (envs/shaping.py)
 
 The task's env goes through ``envs.brax_env.BraxEnv`` (actions in [-1, 1] mapped onto the range of the task's
 demos, sajax's divergence guard) and Brax's own training wrappers (vmap, time limit, auto-reset). At each of
@@ -23,8 +24,9 @@ import jax
 import numpy as np
 
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
-from envs import brax_env
+from envs import brax_env, shaping
 from sajax import experiment, platform, report
+from sajax.errors import InputError
 from sajax.io import write_json
 
 
@@ -42,6 +44,8 @@ class Args:
     """evaluation points, the first before training"""
     eval_episodes: int = 400
     """episodes per evaluation point"""
+    reward: Literal["sparse", "shaped"] = "sparse"
+    """the task's sparse success, or (robot tasks) envs.shaping's dense reach / goal terms on top of it"""
     demos: int | None = None
     """demos to make where the task's demo file is missing (the experiment's if unset): only their action range is used"""
     unroll_length: int = 16
@@ -61,8 +65,11 @@ def run(args: Args) -> dict:
     from brax.training.agents.ppo import train as ppo
 
     task = experiment.load(args.task)
-    env = brax_env.BraxEnv.from_demos(task.make_env(), experiment.load_or_make_demos(task, task.make_env(),
-                                                                                            num_demos=args.demos))
+    base = task.make_env()
+    if args.reward == "shaped" and not experiment.has_robot(base):
+        raise InputError(f"--reward shaped is for the robot tasks (lift, can, square), not {args.task}")
+    reward_fn = shaping.shaped_reward(base) if args.reward == "shaped" else None
+    env = brax_env.BraxEnv.from_demos(base, experiment.load_or_make_demos(task, base, num_demos=args.demos), reward_fn)
     os.makedirs(args.out, exist_ok=True)
     curves: list[list[dict]] = []
     results = {"task": args.task, "args": dataclasses.asdict(args), "device": str(jax.devices()[0]), "runs": {}}
@@ -98,4 +105,7 @@ def run(args: Args) -> dict:
 if __name__ == "__main__":
     import tyro
 
-    run(tyro.cli(Args))
+    try:
+        run(tyro.cli(Args, description=__doc__.splitlines()[0]))
+    except InputError as err:
+        raise SystemExit(f"error: {err}") from None

@@ -85,3 +85,11 @@ def test_brax_ppo_trains_on_the_maze_through_the_adapter(tmp_path, monkeypatch):
     assert [p["env_steps"] for p in run["curve"]][0] == 0 and len(run["curve"]) == 2
     assert all(0.0 <= p["success_rate"] <= 1.0 for p in run["curve"])
     assert (tmp_path / "out" / "curves.png").stat().st_size > 0
+
+
+def test_the_shaped_reward_is_for_the_robot_tasks(tmp_path):
+    from experiments import brax_ppo
+    from sajax.errors import InputError
+
+    with pytest.raises(InputError, match="for the robot tasks"):
+        brax_ppo.run(brax_ppo.Args(task="maze", reward="shaped", out=str(tmp_path)))

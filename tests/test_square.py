@@ -162,3 +162,36 @@ def test_grasp_offset_reads_back_the_demonstrators_grasp_error(env, states):
     np.testing.assert_allclose(square.grasp_offset(env, with_hand_at(env, state.physics, plan.pos[2], half_turned)),
                                error, atol=1e-5)
 
+
+
+def test_shaped_reward_reaches_the_handle_then_carries_the_nut_to_the_peg(env, states):
+    """envs.shaping: 4 (1 - tanh 5 d) from the hand to the handle's grasp point, 8 (1 - tanh 5 d) from the nut to
+    its place around the peg while the hand holds it (within 2 cm), 10 x the sparse success; float64 reference."""
+    from envs import shaping
+
+    state = jax.tree.map(lambda x: x[0], states)
+    reward = shaping.shaped_reward(env)
+    yaw = float(rotations.yaw_of(env.object_pose(state.physics)[1]))
+    handle = np.array([np.cos(yaw), np.sin(yaw), 0.0]) * square.grasp_reach(env)
+    placed = np.array([0.23, 0.10, 0.82 + square.NUT_HALF_HEIGHT])
+
+    def shaped(hand, nut, success=0.0):
+        data = state.physics.data
+        data = data.replace(site_xpos=data.site_xpos.at[env.robot.eef_site].set(jnp.asarray(hand, jnp.float32)),
+                            xpos=data.xpos.at[env.object_body].set(jnp.asarray(nut, jnp.float32)))
+        after = state.replace(physics=state.physics.replace(data=data), reward=jnp.float32(success))
+        return float(reward(state, after))
+
+    def expected(hand, nut, success=0.0):
+        to_grasp, to_goal = np.linalg.norm(hand - (nut + handle)), np.linalg.norm(nut - placed)
+        return 4 * (1 - np.tanh(5 * to_grasp)) + 8 * (to_grasp < 0.02) * (1 - np.tanh(5 * to_goal)) + 10 * success
+
+    nut = np.asarray(env.object_pose(state.physics)[0], np.float64)
+    cases = [(nut + handle + [0.0, 0.0, 0.2], nut),  # the hand 20 cm above the handle: reach only
+             (nut + [0.0, 0.0, 0.005], nut),  # over the nut's centre, not its handle: not held
+             (nut + handle + [0.0, 0.0, 0.005], nut),  # at the handle: held, the nut far from the peg
+             (placed + handle + [0.0, 0.0, 0.1], placed + [0.0, 0.0, 0.1]),  # held 10 cm above its place
+             (placed + handle, placed, 1.0)]  # the nut placed and released: the success on top
+    values = [shaped(*case) for case in cases]
+    np.testing.assert_allclose(values, [expected(*case) for case in cases], rtol=1e-5, atol=1e-5)
+    assert values == sorted(values)
