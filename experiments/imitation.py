@@ -116,8 +116,8 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
         if args.task not in PHASED:
             raise InputError("--demo-noise and --demo-noise-windows are for --task square and --task can")
         # the changed config keys the demo file too: these demos are made and kept apart
-        env_class, config_class = {"square": (square.Square, square.SquareConfig), "can": (can.Can, can.CanConfig)}[args.task]
-        task = dataclasses.replace(task, make_env=lambda: env_class(config_class(**scene)))
+        base = task.make_env()
+        task = dataclasses.replace(task, make_env=lambda: type(base)(dataclasses.replace(base.cfg, **scene)))
     return task
 
 

@@ -176,11 +176,10 @@ def test_shaped_reward_reaches_the_handle_then_carries_the_nut_to_the_peg(env, s
     placed = np.array([0.23, 0.10, 0.82 + square.NUT_HALF_HEIGHT])
 
     def shaped(hand, nut, success=0.0):
-        data = state.physics.data
-        data = data.replace(site_xpos=data.site_xpos.at[env.robot.eef_site].set(jnp.asarray(hand, jnp.float32)),
-                            xpos=data.xpos.at[env.object_body].set(jnp.asarray(nut, jnp.float32)))
-        after = state.replace(physics=state.physics.replace(data=data), reward=jnp.float32(success))
-        return float(reward(state, after))
+        physics = with_hand_at(env, state.physics, jnp.asarray(hand, jnp.float32), env.robot.eef_quat(state.physics))
+        physics = physics.replace(data=physics.data.replace(
+            xpos=physics.data.xpos.at[env.object_body].set(jnp.asarray(nut, jnp.float32))))
+        return float(reward(state, state.replace(physics=physics, reward=jnp.float32(success))))
 
     def expected(hand, nut, success=0.0):
         to_grasp, to_goal = np.linalg.norm(hand - (nut + handle)), np.linalg.norm(nut - placed)
