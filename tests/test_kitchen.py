@@ -1,0 +1,97 @@
+"""Franka Kitchen: the derived scene, subtask scoring on edited states, and (make smoke) the physics at rest."""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+import sajax  # noqa: F401
+from envs import kitchen
+
+
+@pytest.fixture(scope="module")
+def env():
+    return kitchen.Kitchen()
+
+
+def test_scene_is_the_kitchen_with_few_contacts(env):
+    model = env.mj_model
+    assert (model.nq, model.nv, model.nu, model.neq) == (30, 29, 9, 5)
+    assert model.nmesh == 0  # every colliding geom is a primitive MJX collides fast
+    colliding = [i for i in range(model.ngeom) if model.geom_contype[i] or model.geom_conaffinity[i]]
+    assert not [i for i in colliding if model.geom_type[i] == mujoco.mjtGeom.mjGEOM_CYLINDER]
+    data = mjx.make_data(env.model)
+    assert data._impl.contact.dist.shape[0] < 600  # the original's geometry: 7,445 contact slots
+    # the subtask table: every joint index is an object's, every goal a position those joints can take
+    for name, (joints, goal) in kitchen.SUBTASKS.items():
+        assert all(kitchen.ROBOT_JOINTS <= j < model.nq for j in joints) and len(joints) == len(goal), name
+
+
+def with_qpos(state, values: dict[int, float]):
+    data = state.physics.data
+    qpos = data.qpos
+    for index, value in values.items():
+        qpos = qpos.at[index].set(value)
+    return data.replace(qpos=qpos)
+
+
+def goal_qpos(*names):
+    return {j: g for name in names for j, g in zip(*kitchen.SUBTASKS[name])}
+
+
+@pytest.fixture(scope="module")
+def start(env):
+    return jax.jit(env.reset)(jax.random.key(0))
+
+
+def test_score_counts_each_subtask_once_and_succeeds_at_four(env, start):
+    state = start
+    assert state.obs.shape == (39,) and env.observation_size == 39
+    assert float(env.subtask_distance(state.physics).min()) > kitchen.COMPLETION_DISTANCE  # nothing done at the start
+    first = env.score(state, with_qpos(state, goal_qpos("microwave", "light switch")))
+    assert float(first.reward) == 2 and float(first.metrics["subtasks"]) == 2 and not bool(first.done)
+    # still at the goal a step later: no second reward; within the distance but not at the goal still counts
+    again = env.score(first, first.physics.data)
+    assert float(again.reward) == 0 and float(again.metrics["subtasks"]) == 2
+    near = {19: 0.37 - 0.29}  # the slide door 0.29 from its goal (0.37): complete
+    third = env.score(again, with_qpos(again, {**goal_qpos("microwave", "light switch"), **near}))
+    assert float(third.reward) == 1
+    # a completed subtask undone stays counted; the fourth completes the episode
+    undone = with_qpos(third, {22: 0.0})
+    fourth = env.score(third, undone.replace(qpos=undone.qpos.at[20:22].set(jnp.array([0.0, 1.45]))))
+    assert float(fourth.reward) == 1 and float(fourth.metrics["subtasks"]) == 4
+    assert bool(fourth.done) and float(fourth.metrics["success"]) == 1 and not bool(fourth.truncated)
+
+
+def test_time_limit_and_config_checks(env, start):
+    state = start.replace(steps=jnp.int32(kitchen.KitchenConfig().time_limit - 1))
+    assert bool(env.score(state, state.physics.data).truncated)
+    with pytest.raises(ValueError, match="subtasks_to_succeed"):
+        kitchen.KitchenConfig(subtasks_to_succeed=8)
+    # the kettle's pose joins the table padded to its seven joints; a one-joint subtask ignores the padding
+    keys = list(kitchen.SUBTASKS)
+    assert np.asarray(env.subtask_mask).sum(axis=1).tolist() == [len(kitchen.SUBTASKS[k][0]) for k in keys]
+
+
+@pytest.mark.extended  # the kitchen's physics compiles for about a minute on the CPU: make smoke
+def test_holding_still_keeps_the_kitchen_at_rest(env, start):
+    """Holding the start's joints for 20 steps: the arm stays within its servo's sag, the kettle stands on the
+    stove (2 mm lower than on the original's geometry, whose 1 mm contact margins it no longer has), nothing
+    completes, and the same steps with MuJoCo's C engine end where MJX's do."""
+    state = start
+    step = jax.jit(env.step)
+    hold = state.obs[:9]
+    for _ in range(20):
+        state = step(state, hold)
+    qpos = np.asarray(state.physics.data.qpos)
+    assert float(state.metrics["subtasks"]) == 0 and float(state.reward) == 0
+    assert np.abs(qpos[:7] - np.asarray(hold[:7])).max() < 0.05
+    assert abs(qpos[25] - 1.618) < 0.003 and np.abs(qpos[23:25] - np.array([-0.27, 0.35])).max() < 0.005
+    data = mujoco.MjData(env.mj_model)
+    data.qpos[:] = np.asarray(start.physics.data.qpos)
+    data.ctrl[:] = np.asarray(hold)
+    for _ in range(20 * env.cfg.substeps):
+        mujoco.mj_step(env.mj_model, data)
+    assert np.abs(data.qpos - qpos).max() < 2e-3
