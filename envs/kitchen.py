@@ -29,7 +29,7 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
-from envs import backends
+from envs import backends, rotations, scripted
 from envs.core import State, strongly_typed
 
 SCENE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets", "kitchen.xml")
@@ -102,8 +102,23 @@ class Kitchen:
         self.subtask_goal = jnp.asarray([goal + (0.0,) * (width - len(goal)) for _, goal in SUBTASKS.values()],
                                         jnp.float32)
         self.subtask_mask = jnp.asarray([[j < len(joints) for j in range(width)] for joints, _ in SUBTASKS.values()])
+        # the demonstrator's handles on the model
+        names = lambda kind, count: {mujoco.mj_id2name(self.mj_model, kind, i): i for i in range(count)}  # noqa: E731
+        self.sites = names(mujoco.mjtObj.mjOBJ_SITE, self.mj_model.nsite)
+        self.joints = names(mujoco.mjtObj.mjOBJ_JOINT, self.mj_model.njnt)
+        self.bodies = names(mujoco.mjtObj.mjOBJ_BODY, self.mj_model.nbody)
+        self.hand_site = self.sites["end_effector"]
+        self.hand_body = int(self.mj_model.site_bodyid[self.hand_site])
+        self.arm_range = jnp.asarray(self.mj_model.jnt_range[:7], jnp.float32)
+        self.arm_stiffness = jnp.asarray(self.mj_model.actuator_gainprm[:7, 0], jnp.float32)
 
-    def with_physics(self, impl: backends.Impl = "jax", worlds: int | None = None) -> "Kitchen":
+    def with_physics(self, timestep: float | None = None, max_contact_points: int | None = None,
+                     impl: backends.Impl = "jax", worlds: int | None = None,
+                     warp_graph_mode: str | None = None) -> "Kitchen":
+        """The same kitchen stepped by ``impl`` (MuJoCo Warp: up to ``worlds`` envs per vmapped call); the
+        Panda tasks' other physics options are not offered here yet."""
+        if timestep is not None or max_contact_points is not None or warp_graph_mode is not None:
+            raise ValueError("the kitchen takes only impl and worlds as physics options")
         return type(self)(dataclasses.replace(self.cfg, impl=impl, worlds=worlds))
 
     @functools.cached_property
@@ -158,3 +173,196 @@ class Kitchen:
         data = backend.enter(physics.data)
         data, _ = jax.lax.scan(lambda d, _: (mjx.step(backend.model, d), None), data, None, length=self.cfg.substeps)
         return physics.replace(data=backend.leave(physics.data, data))
+
+
+# --- the scripted demonstrator ---------------------------------------------------------------------------------
+# It plans each subtask as end-effector waypoints from where the handles are, turns them into arm joint targets
+# by inverse kinematics (from a posture per subtask, found offline by random restarts: the kitchen's handles lie
+# in different arm configurations, and damped least squares from one does not reach another), and follows
+# them in joint space. The position servos sag under gravity (joints 5-7 hold only 12 N m), so each action
+# adds the bias forces over the servo's stiffness: the recorded action is the target that holds the arm there.
+
+HAND_FORWARD = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (1.0, 0.0, 0.0))  # pointing at the kitchen (+y), closing along x
+HAND_DOWN = ((-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0))  # pointing down, closing along y
+OPEN, SHUT = 0.04, 0.0  # finger targets, m
+POSTURES = {  # the arm joints each subtask's inverse kinematics starts from
+    "bottom burner": (-1.35, -1.39, 1.46, -2.35, 0.0, 2.06, 1.33),
+    "top burner": (-1.28, -1.10, 1.33, -2.25, -0.07, 1.95, 1.07),
+    "light switch": (-1.20, -1.33, 1.42, -2.16, 0.10, 1.74, 1.16),
+    "slide cabinet": (-0.72, -0.48, 0.66, -1.97, -0.35, 1.65, 0.60),
+    "hinge cabinet": (-1.71, -0.93, 1.54, -0.74, 0.05, 0.83, 0.86),
+    "microwave": (-1.11, -1.68, 2.14, -1.31, -0.74, 0.71, 2.41),
+    "kettle": (-1.00, -0.81, 1.78, -2.49, 1.17, 0.70, -1.69),
+}
+WAYPOINTS = 16  # per subtask, the shorter ones padded with zero-length segments
+SUBTASKS_PER_DEMO = 4
+
+
+@struct.dataclass
+class JointPlan:
+    qpos: jax.Array  # (W, 9) arm and finger targets, waypoint 0 the start
+    arrive: jax.Array  # (W,) float32 control step at which each is reached
+
+
+@struct.dataclass
+class Waypoints:
+    """One subtask's end-effector waypoints, padded to WAYPOINTS."""
+
+    pos: jax.Array  # (K, 3) the end-effector site's position
+    rot: jax.Array  # (K, 3, 3) its orientation (columns: x, y the fingers' closing axis, z the pointing axis)
+    fingers: jax.Array  # (K,) finger target while moving to the waypoint
+    steps: jax.Array  # (K,) control steps to get there (0: padding)
+
+
+def _rot_y(a: jax.Array) -> jax.Array:
+    c, s = jnp.cos(a), jnp.sin(a)
+    return jnp.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rot_z(a: jax.Array) -> jax.Array:
+    c, s = jnp.cos(a), jnp.sin(a)
+    return jnp.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _waypoints(points: list[tuple]) -> Waypoints:
+    """(pos, rot, fingers, steps) tuples, padded to WAYPOINTS by holding the last."""
+    if len(points) > WAYPOINTS:
+        raise ValueError(f"{len(points)} waypoints, at most {WAYPOINTS}")
+    points = points + [points[-1][:3] + (0.0,)] * (WAYPOINTS - len(points))
+    return Waypoints(pos=jnp.stack([jnp.asarray(p, jnp.float32) for p, _, _, _ in points]),
+                     rot=jnp.stack([jnp.asarray(r, jnp.float32) for _, r, _, _ in points]),
+                     fingers=jnp.asarray([f for _, _, f, _ in points], jnp.float32),
+                     steps=jnp.stack([jnp.asarray(n, jnp.float32) for _, _, _, n in points]))
+
+
+def _push(site: jax.Array, start: tuple, end: tuple, reach: jax.Array, push: jax.Array) -> Waypoints:
+    """Closed fingers beside a lever or handle, pushed across to ``end`` (offsets from ``site``), backed off."""
+    forward = jnp.asarray(HAND_FORWARD)
+    start, end = jnp.asarray(start), jnp.asarray(end)
+    return _waypoints([(site + start + jnp.array([0.0, -0.06, 0.0]), forward, SHUT, reach),
+                       (site + start, forward, SHUT, 10.0), (site + end, forward, SHUT, push),
+                       (site + end + jnp.array([0.0, -0.1, 0.0]), forward, SHUT, 10.0)])
+
+
+def _turn_knob(site: jax.Array, reach: jax.Array, turn_steps: jax.Array) -> Waypoints:
+    """Grasp a burner knob's bar from the front and turn it (about the world y axis) by a radian."""
+    forward, hold = jnp.asarray(HAND_FORWARD), site + jnp.array([0.0, -0.045, 0.0])
+    turns = [(hold, _rot_y(k / 5.0) @ forward, SHUT, turn_steps / 5.0) for k in range(1, 6)]
+    turned = _rot_y(1.0) @ forward
+    return _waypoints([(hold + jnp.array([0.0, -0.08, 0.0]), forward, OPEN, reach), (hold, forward, OPEN, 15.0),
+                       (hold, forward, SHUT, 6.0), *turns, (hold, turned, OPEN, 5.0),
+                       (hold + jnp.array([0.0, -0.1, 0.0]), turned, OPEN, 10.0)])
+
+
+def _pull_door(handle: jax.Array, hinge: jax.Array, yaw: float, opened: float, follow: float, reach: jax.Array,
+               pull_steps: jax.Array) -> Waypoints:
+    """Grip a door's vertical handle from the front and swing it about its hinge (a vertical axis at ``hinge``)
+    to ``opened`` rad, the hand turning ``follow`` of the way with it; let go, back off."""
+    def at(q):
+        turn = yaw + follow * q
+        pointing = _rot_z(yaw + q) @ jnp.array([0.0, 1.0, 0.0])
+        return hinge + _rot_z(q) @ (handle - hinge) - 0.02 * pointing, _rot_z(turn) @ jnp.asarray(HAND_FORWARD)
+
+    start, rot = at(0.0)
+    swing = [(*at(opened * k / 10.0), SHUT, pull_steps / 10.0) for k in range(1, 11)]
+    end, end_rot = at(opened)
+    back = _rot_z(yaw + opened) @ jnp.array([0.0, -0.1, 0.0])
+    return _waypoints([(start + _rot_z(yaw) @ jnp.array([0.0, -0.08, 0.0]), rot, OPEN, reach), (start, rot, OPEN, 15.0),
+                       (start, rot, SHUT, 8.0), *swing, (end, end_rot, OPEN, 5.0), (end + back, end_rot, OPEN, 10.0)])
+
+
+def _move_kettle(handle: jax.Array, kettle: jax.Array, reach: jax.Array, carry_steps: jax.Array) -> Waypoints:
+    """Grasp the kettle's handle from above, lift it 10 cm, carry it to the top left burner, set it down."""
+    down = jnp.asarray(HAND_DOWN)
+    grasp = handle + jnp.array([0.0, 0.0, 0.015])
+    move = jnp.asarray(SUBTASKS["kettle"][1][:3]) - kettle
+    up = jnp.array([0.0, 0.0, 0.1])
+    return _waypoints([(grasp + up, down, OPEN, reach), (grasp, down, OPEN, 15.0), (grasp, down, SHUT, 8.0),
+                       (grasp + up, down, SHUT, 15.0), (grasp + move + up, down, SHUT, carry_steps),
+                       (grasp + move + jnp.array([0.0, 0.0, 0.01]), down, SHUT, 15.0),
+                       (grasp + move + jnp.array([0.0, 0.0, 0.01]), down, OPEN, 6.0),
+                       (grasp + move + jnp.array([0.0, 0.0, 0.12]), down, OPEN, 10.0)])
+
+
+def subtask_waypoints(env: "Kitchen", key: jax.Array, data: mjx.Data, pace: jax.Array) -> Waypoints:
+    """Every subtask's waypoints (S, K, ...), in SUBTASKS' order, from where its handle is in ``data``; the
+    durations drawn per demo and scaled by ``pace``."""
+    keys = jax.random.split(key, 2)
+    reach = jax.random.uniform(keys[0], (len(SUBTASKS),), jnp.float32, 30.0, 40.0) * pace
+    act = jax.random.uniform(keys[1], (len(SUBTASKS),), jnp.float32, 20.0, 28.0) * pace
+    site, anchor = (lambda name: data.site_xpos[env.sites[name]]), (lambda name: data.xanchor[env.joints[name]])
+    door_yaw = rotations.yaw_of(data.xquat[env.bodies["microdoorroot"]])
+    light, slide = site("light_site"), site("slide_site")
+    by_name = {
+        "bottom burner": _turn_knob(site("knob2_site"), reach[0], act[0]),
+        "top burner": _turn_knob(site("knob4_site"), reach[1], act[1]),
+        "light switch": _push(light, (0.04, 0.0, 0.0), (-0.07, 0.0, 0.0), reach[2], act[2] / 2.0),
+        "slide cabinet": _push(slide, (-0.05, 0.0, 0.0), (0.25, 0.0, 0.0), reach[3], act[3]),  # done past 0.07 m
+        "hinge cabinet": _pull_door(site("hinge_site2"), anchor("right_hinge_cabinet"), 0.0, 1.3, 0.0, reach[4],
+                                    act[4] * 1.5),
+        "microwave": _pull_door(site("microhandle_site"), anchor("microwave"), door_yaw, -0.6, 0.3, reach[5],
+                                act[5] * 1.5),
+        "kettle": _move_kettle(site("kettle_site"), data.xpos[env.bodies["kettleroot"]], reach[6], act[6]),
+    }
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *[by_name[name] for name in SUBTASKS])
+
+
+def solve_ik(env: "Kitchen", start: jax.Array, pos: jax.Array, rot: jax.Array, iterations: int = 100) -> jax.Array:
+    """Arm joints (7,) that put the end-effector site at ``pos`` (3,) turned ``rot`` (3, 3): damped least squares
+    from ``start`` (7,), pulled toward it in the Jacobian's null space, within the joint ranges."""
+    model, low, high = env.model, env.arm_range[:, 0], env.arm_range[:, 1]
+    qpos0 = jnp.asarray(INIT_QPOS, jnp.float32)
+
+    def iterate(q, _):
+        data = mjx.com_pos(model, mjx.kinematics(model, mjx.make_data(model).replace(qpos=qpos0.at[:7].set(q))))
+        here, frame = data.site_xpos[env.hand_site], data.site_xmat[env.hand_site]
+        jacp, jacr = mjx.jac(model, data, here, env.hand_body)
+        jac = jnp.concatenate([jacp[:7].T, jacr[:7].T])  # (6, 7)
+        error = jnp.concatenate([pos - here, rotations.orientation_error(rot, frame)])
+        step = jac.T @ jnp.linalg.solve(jac @ jac.T + 0.05**2 * jnp.eye(6), error)
+        null = jnp.eye(7) - jnp.linalg.pinv(jac) @ jac
+        return jnp.clip(q + step + null @ (0.2 * (start - q)), low, high), None
+
+    return jax.lax.scan(iterate, start, None, length=iterations)[0]
+
+
+def demo_plan(env: "Kitchen", key: jax.Array, state: State, speed: float = 1.0) -> JointPlan:
+    """SUBTASKS_PER_DEMO subtasks in a random order, each planned by ``subtask_waypoints`` and solved into joint
+    targets by ``solve_ik``; per demo an overall pace in [0.85, 1.2] (``scripted.pace``)."""
+    keys = jax.random.split(key, 3)
+    order = jax.random.permutation(keys[0], len(SUBTASKS))[:SUBTASKS_PER_DEMO]
+    pace = scripted.pace(keys[1], speed)
+    every = subtask_waypoints(env, keys[2], state.physics.data, pace)
+    chosen = jax.tree.map(lambda x: x[order].reshape((-1,) + x.shape[2:]), every)  # (4 K, ...)
+    postures = jnp.asarray([POSTURES[name] for name in SUBTASKS], jnp.float32)[order]
+    first = (jnp.arange(SUBTASKS_PER_DEMO * WAYPOINTS) % WAYPOINTS) == 0
+    seeds = jnp.repeat(postures, WAYPOINTS, axis=0)
+
+    def solve(previous, waypoint):
+        pos, rot, is_first, seed = waypoint
+        q = solve_ik(env, jnp.where(is_first, seed, previous), pos, rot)
+        return q, q
+
+    _, arm = jax.lax.scan(solve, state.physics.data.qpos[:7], (chosen.pos, chosen.rot, first, seeds))
+    targets = jnp.concatenate([arm, jnp.stack([chosen.fingers] * 2, axis=1)], axis=1)
+    return JointPlan(qpos=jnp.concatenate([state.physics.data.qpos[None, :ROBOT_JOINTS], targets]),
+                     arrive=scripted.arrivals(chosen.steps))
+
+
+def demo_action(env: "Kitchen", plan: JointPlan, t: jax.Array, state: State) -> jax.Array:
+    """The plan's joint targets at (fractional) step ``t``, min-jerk between waypoints, plus what the arm's servos
+    need to hold them against gravity (the bias forces over their stiffness)."""
+    last = plan.arrive.shape[0] - 1
+    i = jnp.clip(jnp.searchsorted(plan.arrive, t, side="right"), 1, last)
+    t0, t1 = plan.arrive[i - 1], plan.arrive[i]
+    s = scripted.min_jerk(jnp.clip((t - t0) / jnp.maximum(t1 - t0, 1e-6), 0.0, 1.0))
+    target = plan.qpos[i - 1] + s * (plan.qpos[i] - plan.qpos[i - 1])
+    sag = state.physics.data.qfrc_bias[:7] / env.arm_stiffness
+    return target.at[:7].add(sag)
+
+
+def make_demos(num_demos: int, seed: int = 0, *, cfg: KitchenConfig | None = None, speed: float = 1.0,
+               progress: bool = True) -> tuple[list[dict], dict]:
+    env = Kitchen(cfg)
+    return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=env.time_limit,
+                               speed=speed, progress=progress, act=functools.partial(demo_action, env))

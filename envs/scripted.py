@@ -73,6 +73,7 @@ def arrivals(durations: jax.Array) -> jax.Array:
 
 
 PlanFn = Callable[..., Plan]  # (key, state, speed, *per-episode args) -> Plan
+ActFn = Callable[..., jax.Array]  # (plan, t, state) -> action
 NOISE_KNOT_STEPS = 10  # control steps between the independent draws of execution_noise, linear in between
 
 
@@ -109,7 +110,7 @@ def noise_weight(arrive: jax.Array, t: jax.Array, windows: tuple[tuple[int, int]
 
 
 def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, noise: tuple[float, float] = (0.0, 0.0),
-                  noise_windows: tuple[tuple[int, int], ...] | None = None):
+                  noise_windows: tuple[tuple[int, int], ...] | None = None, act: ActFn | None = None):
     """A jitted ``record(keys (N,), *plan_args (N, ...)) -> (obs (N, T, Do), actions (N, T, A), success (N,),
     length (N,))``.
 
@@ -121,8 +122,10 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
     the plan from beside it (DART, Laskey et al. 2017): a policy imitating them learns to correct its own
     drift instead of meeting states no demo visited. With ``noise_windows`` (pairs of the plan's waypoints,
     ``noise_weight``) the noise runs only between them, so that what needs millimetres (a grasp) is done as
-    planned.
+    planned. ``act(plan, t, state)``: the action at (fractional) step ``t`` from the state the robot is in
+    (default ``target_at``, which ignores the state: a Panda plan of absolute poses).
     """
+    act = act or (lambda p, t, state: target_at(p, t))
 
     def one(key: jax.Array, *plan_args):
         reset_key, plan_key = jax.random.split(key)
@@ -133,7 +136,7 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
 
         def tick(carry, t):
             state, finished = carry
-            action = target_at(p, t.astype(jnp.float32) + 1.0)  # where the robot should be after this step
+            action = act(p, t.astype(jnp.float32) + 1.0, state)  # where the robot should be after this step
             executed = action
             if noisy:
                 executed = displaced(action, noise_weight(p.arrive, t, noise_windows) * offsets[t])
@@ -153,9 +156,10 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
 def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_steps: int = 120,
                batch: int | None = None, speed: float = 1.0, progress: bool = True,
                min_success: float = 0.5, noise: tuple[float, float] = (0.0, 0.0),
-               noise_windows: tuple[tuple[int, int], ...] | None = None) -> tuple[list[dict], dict]:
+               noise_windows: tuple[tuple[int, int], ...] | None = None,
+               act: ActFn | None = None) -> tuple[list[dict], dict]:
     """``num_demos`` successful demos [{"obs": (T, Do), "actions": (T, A)}] and the demonstrator's statistics;
-    ``noise``, ``noise_windows``: ``make_recorder``'s.
+    ``noise``, ``noise_windows``, ``act``: ``make_recorder``'s.
 
     Episodes are recorded ``batch`` at a time (default: all demos and a 10 % margin in one vmapped call).
     Failed episodes are discarded (success-filtered demos, as robomimic's); a demonstrator that fails more
@@ -164,7 +168,7 @@ def make_demos(env: Env, plan: PlanFn, num_demos: int, seed: int = 0, *, max_ste
     from tqdm.auto import tqdm
 
     batch = batch or num_demos + max(2, num_demos // 10)
-    record = make_recorder(env, plan, max_steps, speed, tuple(noise), noise_windows)
+    record = make_recorder(env, plan, max_steps, speed, tuple(noise), noise_windows, act)
     key = jax.random.PRNGKey(seed)
     demos, tried, succeeded = [], 0, 0
     with tqdm(total=num_demos, desc="scripted demos", disable=not progress) as bar:

@@ -95,3 +95,26 @@ def test_holding_still_keeps_the_kitchen_at_rest(env, start):
     for _ in range(20 * env.cfg.substeps):
         mujoco.mj_step(env.mj_model, data)
     assert np.abs(data.qpos - qpos).max() < 2e-3
+
+
+@pytest.mark.extended  # its inverse kinematics compiles for about half a minute on the CPU: make smoke
+def test_demo_plan_reaches_its_waypoints(env, start):
+    """The demonstrator's plan: four distinct subtasks, arrivals in order, and joint targets whose forward
+    kinematics put the hand at the planned waypoints (the inverse kinematics converged)."""
+    import functools
+
+    plan = jax.jit(functools.partial(kitchen.demo_plan, env))(jax.random.key(3), start)  # microwave, slide among them
+    assert plan.qpos.shape == (1 + kitchen.SUBTASKS_PER_DEMO * kitchen.WAYPOINTS, 9)
+    assert np.all(np.diff(np.asarray(plan.arrive)) >= 0) and 150 < float(plan.arrive[-1]) < 600
+    order = np.asarray(jax.random.permutation(jax.random.split(jax.random.key(3), 3)[0], len(kitchen.SUBTASKS))[:4])
+    every = kitchen.subtask_waypoints(env, jax.random.split(jax.random.key(3), 3)[2], start.physics.data, 1.0)
+    wanted = np.asarray(every.pos[order]).reshape(-1, 3)
+    data = mujoco.MjData(env.mj_model)
+    reached = []
+    for q in np.asarray(plan.qpos[1:, :7]):
+        data.qpos[:] = kitchen.INIT_QPOS
+        data.qpos[:7] = q
+        mujoco.mj_kinematics(env.mj_model, data)
+        reached.append(data.site_xpos[env.hand_site].copy())
+    error = np.linalg.norm(np.asarray(reached) - wanted, axis=1)
+    assert np.median(error) < 0.005 and error.max() < 0.03, np.round(error, 3)  # the microwave's swing: 2.5 cm
