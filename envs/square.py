@@ -59,6 +59,10 @@ class SquareConfig:
     # 2 the hand at its grasp, 4 the nut lifted, 5 over the peg). By default up to the grasp only: the grasp and
     # the placing need millimetres and degrees (with 1 cm and 10 deg of noise throughout, 102 of 220 demos succeeded)
     demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
+    # control steps (drawn in this range at speed 1, times the demo's pace) the demonstrator holds the nut over
+    # the peg before lowering it (waypoint 6), so that its swing from the carry dies down; (0, 0): no hold.
+    # Played twice as fast without it, 36 % of its placings succeed, with a (9, 12) hold 73 % (docs/RESULTS.md)
+    demo_settle: tuple[float, float] = (0.0, 0.0)
 
 
 def default_config() -> SquareConfig:
@@ -146,7 +150,8 @@ def handle_axes(nut_yaw: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
               grasp_error: jax.Array | None = None) -> scripted.Plan:
-    """Handle, grasp, lift over the peg's top, carry the ring over the peg (turned square to it), lower, open.
+    """Handle, grasp, lift over the peg's top, carry the ring over the peg (turned square to it), hold it there
+    (``SquareConfig.demo_settle``), lower, open.
 
     About 150 steps at speed 1 (robomimic's proficient-human Square demos: ~151). Per demo: an overall pace
     in [0.85, 1.2] and each segment's duration drawn; the gripper's closing and opening keep their physical
@@ -155,10 +160,13 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
     """
     error = jnp.zeros(4) if grasp_error is None else grasp_error
     keys = jax.random.split(key, 3)
+    pace = scripted.pace(keys[0], speed)
     # approach, descend, close, lift, carry, lower, release, leave
-    durations = scripted.segment_durations(keys[1], scripted.pace(keys[0], speed), low=(28.0, 18.0, 10.0, 20.0, 38.0, 24.0, 8.0, 6.0),
+    durations = scripted.segment_durations(keys[1], pace, low=(28.0, 18.0, 10.0, 20.0, 38.0, 24.0, 8.0, 6.0),
                                            high=(35.0, 23.0, 12.0, 25.0, 48.0, 30.0, 10.0, 8.0),
                                            min_steps=(0, 0, 4, 0, 0, 0, 3, 0))
+    settle = jax.random.uniform(jax.random.fold_in(key, 1), (), jnp.float32, *env.cfg.demo_settle) * pace
+    durations = jnp.concatenate([durations[:5], settle[None], durations[5:]])  # the hold over the peg after the carry
     hover = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
     home = jnp.asarray(env.robot.home_quat)
     physics = state.physics
@@ -185,11 +193,11 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
     lifted, over_peg = grasp.at[2].set(carry_z), handle_over_peg.at[2].set(carry_z)
     dropped = handle_over_peg.at[2].set(env.cfg.table_height + 0.035)  # the ring around the peg, near the table
     left = dropped + jnp.array([0.0, 0.0, 0.05])
-    pos = jnp.stack([env.robot.eef_pos(physics), above, grasp, grasp, lifted, over_peg, dropped, dropped, left])
+    pos = jnp.stack([env.robot.eef_pos(physics), above, grasp, grasp, lifted, over_peg, over_peg, dropped, dropped, left])
     start_quat = scripted.same_hemisphere(env.robot.eef_quat(physics), home)
     quat = jnp.stack([start_quat, grasp_quat, grasp_quat, grasp_quat, grasp_quat, place_quat, place_quat, place_quat,
-                      place_quat])
-    grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
+                      place_quat, place_quat])
+    grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
     return scripted.Plan(pos=pos, quat=quat, grip=grip, arrive=scripted.arrivals(durations))
 
 

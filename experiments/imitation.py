@@ -4,6 +4,7 @@ and success by the object's initial yaw, for each (method, seed) lane pre-traine
     python experiments/imitation.py --task square --seeds 4 --out runs/imitation/square.json
     python experiments/imitation.py --task square --obs-history 2 --out runs/imitation/square_hist2.json
     python experiments/imitation.py --task can --eval-at 50000 100000 --out runs/imitation/can.json
+    python experiments/imitation.py --task square --demo-settle 9 12 --out runs/imitation/square_settle.json
 
 One variant per call: the options below change the policy's input (``--obs-history``, ``--obs-normaliser``),
 its network (``--denoiser``, ``--obs-encoder``, ``--policy``) or its training (``--pretrain-steps``, ``--lr``), the rest is the experiment
@@ -84,6 +85,9 @@ class Args:
     demo_noise_windows: tuple[int, ...] | None = None
     """Square and Can: where that noise runs, as pairs of demo_plan's waypoints (default 0 2: from the start to
     the grasp; 0 2 4 5 adds the carry, from the object lifted to over the goal)"""
+    demo_settle: tuple[float, float] | None = None
+    """Square only: the demonstrator holds the nut over the peg for this many steps (drawn, at speed 1) before
+    lowering it (SquareConfig.demo_settle; default 0 0: no hold)"""
     demos: int | None = None
     """demos to generate when the demo file is missing (the experiment's if unset)"""
     demo_file: str | None = None
@@ -102,9 +106,10 @@ LEGACY_NUT = dict(nut_material=(("density", "1000"),), drop_height=0.02)
 def chosen_experiment(args: Args) -> experiment.Experiment:
     task = experiment.load(args.task)
     scene = {**(LEGACY_NUT if args.legacy_nut else {}),
-             **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach})}
+             **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach}),
+             **({} if args.demo_settle is None else {"demo_settle": tuple(args.demo_settle)})}
     if scene and args.task != "square":
-        raise InputError("--legacy-nut and --grasp-reach are for --task square")
+        raise InputError("--legacy-nut, --grasp-reach and --demo-settle are for --task square")
     if args.demo_noise is not None:
         scene["demo_noise"] = tuple(args.demo_noise)
     if args.demo_noise_windows is not None:

@@ -1,5 +1,6 @@
 """The Square (nut assembly) port and its scripted demonstrator (CPU-sized)."""
 
+import dataclasses
 import os
 
 import jax
@@ -141,6 +142,22 @@ def test_the_demonstrator_grasps_the_handle_clear_of_the_ring(env, states):
     assert np.isclose(abs(float(rotations.yaw_of(turn))), 0.1, atol=1e-5)
     np.testing.assert_allclose(displaced.pos[5:], plan.pos[5:], atol=1e-6)  # carried to the peg as planned
 
+
+
+def test_the_demonstrator_can_hold_the_nut_over_the_peg_before_lowering(env, states):
+    """SquareConfig.demo_settle inserts a hold over the peg (waypoint 6) of that many steps times the demo's
+    pace, and leaves the rest of the plan as it was; (0, 0), the default, holds for no time."""
+    state = jax.tree.map(lambda x: x[0], states)
+    plain = square.demo_plan(env, jax.random.key(0), state)
+    held = square.demo_plan(square.Square(dataclasses.replace(env.cfg, demo_settle=(9.0, 12.0))), jax.random.key(0),
+                            state)
+    assert float(plain.arrive[6] - plain.arrive[5]) == 0.0
+    hold = float(held.arrive[6] - held.arrive[5])
+    assert 9.0 * 0.85 <= hold <= 12.0 * 1.2
+    np.testing.assert_array_equal(held.pos, plain.pos)
+    np.testing.assert_array_equal(held.pos[6], held.pos[5])  # the hold: waypoint 6 is over the peg again
+    np.testing.assert_allclose(held.arrive[6:] - hold, plain.arrive[6:], rtol=1e-6)
+    np.testing.assert_array_equal(held.arrive[:6], plain.arrive[:6])
 
 def with_hand_at(env, physics, pos, quat):
     """``physics`` with the eef read at ``pos`` and the hand turned to ``quat`` (kinematics' outputs only)."""
