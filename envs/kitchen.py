@@ -13,7 +13,8 @@ subtask is complete when its joints come within COMPLETION_DISTANCE (Euclidean) 
 counted once complete; each completion rewards 1. An episode succeeds, and ends, when
 ``KitchenConfig.subtasks_to_succeed`` of them are complete (4: the paper's main measure; 7 counts how many an
 episode completes before its time limit, ``metrics["subtasks"]``). One control step holds the action for
-``substeps`` physics steps of 2 ms (0.08 s, 12.5 Hz, the original's frame skip of 40).
+``substeps`` physics steps of 2 ms (0.08 s, 12.5 Hz, the original's frame skip of 40). ``demo_plan`` and
+``demo_action`` script four subtasks in a random order (``make_demos``); there is no experiment file yet.
 """
 
 from __future__ import annotations
