@@ -56,7 +56,9 @@ INIT_QPOS = (0.148388, -1.768486, 1.843903, -2.476858, 0.260252, 0.712533, 1.595
 @dataclasses.dataclass(frozen=True)
 class KitchenConfig:
     substeps: int = 40  # 2 ms physics steps per control step
-    time_limit: int = 280  # control steps, D4RL's
+    # control steps; D4RL's is 280, for its human demos, faster than the scripted ones here (four subtasks
+    # planned in 309-461 steps, 388 on average over 64 plans): room for a policy at the demos' pace, which SpeedAug then speeds up
+    time_limit: int = 500
     subtasks_to_succeed: int = 4
     joint_noise: float = 0.01  # rad, uniform, per arm joint at reset (the original starts every episode alike)
     impl: backends.Impl = "jax"
