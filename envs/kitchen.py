@@ -150,11 +150,15 @@ class Kitchen:
                                     metrics={"success": zero, "subtasks": zero}))
 
     def step(self, state: State, action: jax.Array) -> State:
-        backend = self.backend
         ctrl = jnp.clip(action, self.ctrl_range[:, 0], self.ctrl_range[:, 1])
-        data = backend.enter(state.physics.data.replace(ctrl=ctrl))
-        data, _ = jax.lax.scan(lambda d, _: (mjx.step(backend.model, d), None), data, None, length=self.cfg.substeps)
-        return self.score(state, backend.leave(state.physics.data, data))
+        return self.score(state, self._advance(state.physics.data.replace(ctrl=ctrl)))
+
+    def _advance(self, data: mjx.Data) -> mjx.Data:
+        """``substeps`` physics steps at ``data``'s controls."""
+        backend = self.backend
+        stepped, _ = jax.lax.scan(lambda d, _: (mjx.step(backend.model, d), None), backend.enter(data), None,
+                                  length=self.cfg.substeps)
+        return backend.leave(data, stepped)
 
     def score(self, state: State, data: mjx.Data) -> State:
         """The step's tail from its new physics ``data``: subtasks newly complete (1 reward each), success once
@@ -172,10 +176,7 @@ class Kitchen:
 
     def raw_physics_step(self, physics: KitchenPhysics) -> KitchenPhysics:
         """``substeps`` plain ``mjx.step`` calls at the current controls: the physics ceiling for benchmarks."""
-        backend = self.backend
-        data = backend.enter(physics.data)
-        data, _ = jax.lax.scan(lambda d, _: (mjx.step(backend.model, d), None), data, None, length=self.cfg.substeps)
-        return physics.replace(data=backend.leave(physics.data, data))
+        return physics.replace(data=self._advance(physics.data))
 
 
 # --- the scripted demonstrator ---------------------------------------------------------------------------------
