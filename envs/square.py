@@ -61,7 +61,7 @@ class SquareConfig:
     demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
     # control steps (drawn in this range at speed 1, times the demo's pace) the demonstrator holds the nut over
     # the peg before lowering it (waypoint 6), so that its swing from the carry dies down; (0, 0): no hold.
-    # Played twice as fast without it, 36 % of its placings succeed, with a (9, 12) hold 73 % (docs/RESULTS.md)
+    # Played twice as fast without it, 36 % of its placings succeed, with a (9, 12) hold 75 % (docs/RESULTS.md)
     demo_settle: tuple[float, float] = (0.0, 0.0)
 
 

@@ -4,6 +4,7 @@ and finish (robosuite's success: on the peg, released).
     python experiments/square_stages.py runs/square --episodes 64
     python experiments/square_stages.py runs/square --pretrain-steps 30000   # continue pre-training first
     python experiments/square_stages.py --demonstrator 1 3 --episodes 64    # the scripted demos, played x1 and x3
+    python experiments/square_stages.py --demonstrator 2 --demo-settle 9 12  # ... holding the nut over the peg first
     python experiments/square_stages.py --grasp-errors --episodes 32        # the demonstrator's grasp displaced
 
 Reads the run's config.json and its pre-training checkpoint (``RUN/checkpoints/pretrain``). With
@@ -123,6 +124,8 @@ class Args:
     grasp_errors: bool = False
     """instead of a run's policies: the demonstrator at the demos' pace with its grasp displaced in each of
     grasp_errors' ways, uncorrected: how precise a policy's grasp must be"""
+    demo_settle: tuple[float, float] = (0.0, 0.0)
+    """with --demonstrator: its hold over the peg before lowering, steps at speed 1 (SquareConfig.demo_settle)"""
     episodes: int = 64
     """rollouts per lane (or per speed)"""
     pretrain_steps: int | None = None
@@ -143,7 +146,7 @@ def main(argv: list[str] | None = None) -> None:
             print_row(name, reached)
         return
     if args.demonstrator:
-        env = square.Square()
+        env = square.Square(dataclasses.replace(square.default_config(), demo_settle=tuple(args.demo_settle)))
         print(f"scripted demonstrator, {args.episodes} episodes per speed\n" + table.format("speed"))
         for speed in args.demonstrator:
             # one key for every speed: the same resets, so the speeds are compared on the same episodes

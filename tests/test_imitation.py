@@ -61,8 +61,8 @@ def test_rollouts_are_saved_and_drawn_beside_the_json(tmp_path):
 
 
 def test_scene_options_change_the_env_and_its_demo_file():
-    """--legacy-nut, --grasp-reach, --demo-noise and --demo-noise-windows build Square (the last two also Can) from
-    a changed config, whose demos go to a file of their own; they are refused for another task."""
+    """--legacy-nut, --grasp-reach, --demo-settle, --demo-noise and --demo-noise-windows build Square (the last two
+    also Can) from a changed config, whose demos go to a file of their own; they are refused for another task."""
     default = imitation.chosen_experiment(imitation.Args())
     centre = imitation.chosen_experiment(imitation.Args(grasp_reach=0.054))
     env, centre_env = default.make_env(), centre.make_env()
@@ -75,6 +75,11 @@ def test_scene_options_change_the_env_and_its_demo_file():
     carried = imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4, 5)))
     assert carried.make_env().cfg.demo_noise_windows == ((0, 2), (4, 5))
     assert experiment.default_demo_file(carried, carried.make_env()) != experiment.default_demo_file(default, env)
+    held = imitation.chosen_experiment(imitation.Args(demo_settle=(9.0, 12.0)))
+    assert held.make_env().cfg.demo_settle == (9.0, 12.0) and env.cfg.demo_settle == (0.0, 0.0)
+    assert experiment.default_demo_file(held, held.make_env()) != experiment.default_demo_file(default, env)
+    with pytest.raises(InputError, match="for --task square"):
+        imitation.chosen_experiment(imitation.Args(task="can", demo_settle=(9.0, 12.0)))
     with pytest.raises(InputError, match="pairs of waypoints"):
         imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4)))
     can_default, can_dart = (imitation.chosen_experiment(imitation.Args(task="can", **noise)).make_env()
