@@ -143,7 +143,6 @@ def test_the_demonstrator_grasps_the_handle_clear_of_the_ring(env, states):
     np.testing.assert_allclose(displaced.pos[5:], plan.pos[5:], atol=1e-6)  # carried to the peg as planned
 
 
-
 def test_the_demonstrator_can_hold_the_nut_over_the_peg_before_lowering(env, states):
     """SquareConfig.demo_settle inserts a hold over the peg (waypoint 6) of that many steps times the demo's
     pace, and leaves the rest of the plan as it was; (0, 0), the default, holds for no time."""
