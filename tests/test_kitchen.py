@@ -23,7 +23,7 @@ def test_scene_is_the_kitchen_with_few_contacts(env):
     colliding = [i for i in range(model.ngeom) if model.geom_contype[i] or model.geom_conaffinity[i]]
     assert not [i for i in colliding if model.geom_type[i] == mujoco.mjtGeom.mjGEOM_CYLINDER]
     data = mjx.make_data(env.model)
-    assert data._impl.contact.dist.shape[0] < 600  # the original's geometry: 7,445 contact slots
+    assert data._impl.contact.dist.shape[0] < 600  # the original's geometry, cylinders made capsules: 7,445
     # the subtask table: every joint index is an object's, every goal a position those joints can take
     for name, (joints, goal) in kitchen.SUBTASKS.items():
         assert all(kitchen.ROBOT_JOINTS <= j < model.nq for j in joints) and len(joints) == len(goal), name

@@ -5,8 +5,9 @@
 
 The scene keeps the original's bodies, joints, actuators, equalities and every body's compiled inertia
 (written out explicitly, so that the dynamics stay the original's) and changes only what touches: MJX pairs
-every colliding geom with every other statically, and the original's 124 colliding geoms (meshes and
-cylinders, which MJX cannot collide with boxes) make 7,445 contact slots. Here:
+every colliding geom with every other statically: the original's 124 colliding geoms (meshes, boxes,
+capsules and cylinders, which MJX cannot collide with boxes) make 7,445 contact slots even with the cylinders
+made capsules. Here:
 
 - the hand (two link meshes) and each finger (twelve capsules) collide as boxes fitted around them;
 - the hand collides only with the parts a subtask moves (knobs, light switch, slide and hinge doors,
