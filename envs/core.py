@@ -78,14 +78,16 @@ def strongly_typed(tree: Any) -> Any:
                         tree)
 
 
-def finish_step(env: Env, state: State, physics: Any, obs: jax.Array, success: jax.Array) -> State:
-    """The common tail of every step: sparse reward, termination on success, time-limit truncation."""
+def finish_step(env: Env, state: State, physics: Any, obs: jax.Array, success: jax.Array,
+                reward: jax.Array | None = None) -> State:
+    """The common tail of every step: termination on success, time-limit truncation, and the sparse reward
+    (1 at success) unless the task gives its own ``reward``."""
     steps = state.steps + 1
     success = success & ~state.done
     return state.replace(
         physics=physics,
         obs=obs,
-        reward=success.astype(jnp.float32),
+        reward=success.astype(jnp.float32) if reward is None else reward,
         done=success,
         truncated=(steps >= env.time_limit) & ~success,
         steps=steps,

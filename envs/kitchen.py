@@ -31,7 +31,7 @@ from flax import struct
 from mujoco import mjx
 
 from envs import backends, rotations, scripted
-from envs.core import State, strongly_typed
+from envs.core import State, finish_step, strongly_typed
 
 SCENE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets", "kitchen.xml")
 # each subtask's joints (qpos indices) and their goal positions, as in D4RL's Franka Kitchen
@@ -57,7 +57,8 @@ INIT_QPOS = (0.148388, -1.768486, 1.843903, -2.476858, 0.260252, 0.712533, 1.595
 class KitchenConfig:
     substeps: int = 40  # 2 ms physics steps per control step
     # control steps; D4RL's is 280, for its human demos, faster than the scripted ones here (four subtasks
-    # planned in 309-461 steps, 388 on average over 64 plans): room for a policy at the demos' pace, which SpeedAug then speeds up
+    # planned in 309-461 steps, 388 on average over 64 plans): room for a policy at the demos' pace, which
+    # SpeedAug then speeds up
     time_limit: int = 500
     subtasks_to_succeed: int = 4
     joint_noise: float = 0.01  # rad, uniform, per arm joint at reset (the original starts every episode alike)
@@ -167,12 +168,9 @@ class Kitchen:
         completed = before | (self.subtask_distance(state.physics.replace(data=data)) < COMPLETION_DISTANCE)
         physics = KitchenPhysics(data=data, completed=completed)
         count = completed.sum()
-        success = (count >= self.cfg.subtasks_to_succeed) & ~state.done
-        steps = state.steps + 1
-        return state.replace(
-            physics=physics, obs=self.obs(physics), reward=(completed & ~before).sum().astype(jnp.float32),
-            done=success, truncated=(steps >= self.time_limit) & ~success, steps=steps,
-            metrics={**state.metrics, "success": success.astype(jnp.float32), "subtasks": count.astype(jnp.float32)})
+        stepped = finish_step(self, state, physics, self.obs(physics), count >= self.cfg.subtasks_to_succeed,
+                              reward=(completed & ~before).sum().astype(jnp.float32))
+        return stepped.replace(metrics={**stepped.metrics, "subtasks": count.astype(jnp.float32)})
 
     def raw_physics_step(self, physics: KitchenPhysics) -> KitchenPhysics:
         """``substeps`` plain ``mjx.step`` calls at the current controls: the physics ceiling for benchmarks."""
@@ -206,6 +204,7 @@ SUBTASKS_PER_DEMO = 4
 class JointPlan:
     qpos: jax.Array  # (W, 9) arm and finger targets, waypoint 0 the start
     arrive: jax.Array  # (W,) float32 control step at which each is reached
+    subtasks: jax.Array  # (SUBTASKS_PER_DEMO,) int32, the subtasks done, in order (indices into SUBTASKS)
 
 
 @struct.dataclass
@@ -315,10 +314,10 @@ def solve_ik(env: "Kitchen", start: jax.Array, pos: jax.Array, rot: jax.Array, i
     """Arm joints (7,) that put the end-effector site at ``pos`` (3,) turned ``rot`` (3, 3): damped least squares
     from ``start`` (7,), pulled toward it in the Jacobian's null space, within the joint ranges."""
     model, low, high = env.model, env.arm_range[:, 0], env.arm_range[:, 1]
-    qpos0 = jnp.asarray(INIT_QPOS, jnp.float32)
+    blank, qpos0 = mjx.make_data(model), jnp.asarray(INIT_QPOS, jnp.float32)
 
     def iterate(q, _):
-        data = mjx.com_pos(model, mjx.kinematics(model, mjx.make_data(model).replace(qpos=qpos0.at[:7].set(q))))
+        data = mjx.com_pos(model, mjx.kinematics(model, blank.replace(qpos=qpos0.at[:7].set(q))))
         here, frame = data.site_xpos[env.hand_site], data.site_xmat[env.hand_site]
         jacp, jacr = mjx.jac(model, data, here, env.hand_body)
         jac = jnp.concatenate([jacp[:7].T, jacr[:7].T])  # (6, 7)
@@ -350,7 +349,7 @@ def demo_plan(env: "Kitchen", key: jax.Array, state: State, speed: float = 1.0) 
     _, arm = jax.lax.scan(solve, state.physics.data.qpos[:7], (chosen.pos, chosen.rot, first, seeds))
     targets = jnp.concatenate([arm, jnp.stack([chosen.fingers] * 2, axis=1)], axis=1)
     return JointPlan(qpos=jnp.concatenate([state.physics.data.qpos[None, :ROBOT_JOINTS], targets]),
-                     arrive=scripted.arrivals(chosen.steps))
+                     arrive=scripted.arrivals(chosen.steps), subtasks=order.astype(jnp.int32))
 
 
 def demo_action(env: "Kitchen", plan: JointPlan, t: jax.Array, state: State) -> jax.Array:

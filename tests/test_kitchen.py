@@ -106,8 +106,10 @@ def test_demo_plan_reaches_its_waypoints(env, start):
     plan = jax.jit(functools.partial(kitchen.demo_plan, env))(jax.random.key(3), start)  # microwave, slide among them
     assert plan.qpos.shape == (1 + kitchen.SUBTASKS_PER_DEMO * kitchen.WAYPOINTS, 9)
     assert np.all(np.diff(np.asarray(plan.arrive)) >= 0) and 150 < float(plan.arrive[-1]) < 600
-    order = np.asarray(jax.random.permutation(jax.random.split(jax.random.key(3), 3)[0], len(kitchen.SUBTASKS))[:4])
-    every = kitchen.subtask_waypoints(env, jax.random.split(jax.random.key(3), 3)[2], start.physics.data, 1.0)
+    order = np.asarray(plan.subtasks)
+    assert len(set(order.tolist())) == kitchen.SUBTASKS_PER_DEMO
+    # the waypoints' positions depend on the scene only, not on the drawn durations
+    every = kitchen.subtask_waypoints(env, jax.random.key(0), start.physics.data, 1.0)
     wanted = np.asarray(every.pos[order]).reshape(-1, 3)
     data = mujoco.MjData(env.mj_model)
     reached = []
