@@ -59,8 +59,7 @@ def test_score_counts_each_subtask_once_and_succeeds_at_four(env, start):
     third = env.score(again, with_qpos(again, {**goal_qpos("microwave", "light switch"), **near}))
     assert float(third.reward) == 1
     # a completed subtask undone stays counted; the fourth completes the episode
-    undone = with_qpos(third, {22: 0.0})
-    fourth = env.score(third, undone.replace(qpos=undone.qpos.at[20:22].set(jnp.array([0.0, 1.45]))))
+    fourth = env.score(third, with_qpos(third, {22: 0.0, **goal_qpos("hinge cabinet")}))
     assert float(fourth.reward) == 1 and float(fourth.metrics["subtasks"]) == 4
     assert bool(fourth.done) and float(fourth.metrics["success"]) == 1 and not bool(fourth.truncated)
 
