@@ -13,6 +13,7 @@ from __future__ import annotations
 import sajax  # noqa: F401  (first: applies the CPU XLA fix before JAX starts)
 from envs import lift, panda
 from sajax import cli, dppo, pretrain
+from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.experiment import Experiment
 from sajax.policy import PolicySpec
 
@@ -33,6 +34,7 @@ EXPERIMENT = Experiment(
     goals=((0.99, 1.5), (0.99, 2.0), (0.99, 2.5)),
     paper=(("noaccel", 0.99, 2.0, 3.6e6, 5.5e3), ("speedaug", 0.99, 2.0, 0.7e6, 1.4e3), ("accel", 0.99, 2.0, 2.1e6, 3.4e3),
            ("speedtuning", 0.99, 2.0, None, None), ("demospeedup", 0.99, 2.0, 3.9e6, 5.8e3)),
+    speedtuning=SpeedTuningConfig(backup_steps=1),  # the paper's for Lift (3 for the other manipulation tasks)
     iterations=120,  # 3.9M env steps: the paper's No-Accel needs 3.6M for (0.99, x2), its SpeedAug 0.7M
 )
 

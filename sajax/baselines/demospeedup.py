@@ -29,7 +29,7 @@ from sajax.policy import PolicySpec
 @dataclasses.dataclass(frozen=True)
 class DemoSpeedupConfig:
     samples: int = 32  # chunks sampled from the proxy per frame
-    min_cluster_size: int = 3  # HDBSCAN (paper: 3 for the maze, 5 otherwise)
+    min_cluster_size: int = 5  # HDBSCAN (the paper's for the manipulation tasks; the maze's is 3)
     entropy_threshold: float = 1.0
     v_low: float = 2.0  # tempo of precise segments
     v_high: float = 3.0  # tempo of casual segments

@@ -41,7 +41,7 @@ class SpeedTuningConfig:
     capacity: int = 100_000
     hidden: tuple[int, ...] = (1024, 1024, 1024, 1024)
     bins: int = 100
-    backup_steps: int = 1  # k of the k-step return (paper: 1 for Maze and Lift, 3 otherwise)
+    backup_steps: int = 3  # k of the k-step return (the paper's for Can, Square and Kitchen; Maze and Lift: 1)
     gamma: float = 0.99
     lr: float = 3e-4
     lr_final: float = 3e-5
