@@ -61,8 +61,10 @@ class SquareConfig:
     demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
     # control steps (drawn in this range at speed 1, times the demo's pace) the demonstrator holds the nut over
     # the peg before lowering it (waypoint 6), so that its swing from the carry dies down; (0, 0): no hold.
-    # Played twice as fast without it, 36 % of its placings succeed, with a (9, 12) hold 75 % (docs/RESULTS.md)
-    demo_settle: tuple[float, float] = (0.0, 0.0)
+    # Played twice as fast without it, 36 % of its placings succeed, with it 75 %; SpeedAug's pre-trained
+    # policy succeeds in 0.88 of its rollouts instead of 0.69, none left holding the nut on the peg's top
+    # (1 seed, 64 rollouts; docs/RESULTS.md)
+    demo_settle: tuple[float, float] = (9.0, 12.0)
 
 
 def default_config() -> SquareConfig:

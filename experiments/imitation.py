@@ -4,7 +4,7 @@ and success by the object's initial yaw, for each (method, seed) lane pre-traine
     python experiments/imitation.py --task square --seeds 4 --out runs/imitation/square.json
     python experiments/imitation.py --task square --obs-history 2 --out runs/imitation/square_hist2.json
     python experiments/imitation.py --task can --eval-at 50000 100000 --out runs/imitation/can.json
-    python experiments/imitation.py --task square --demo-settle 9 12 --out runs/imitation/square_settle.json
+    python experiments/imitation.py --task square --demo-settle 0 0 --out runs/imitation/square_unheld.json
 
 One variant per call: the options below change the policy's input (``--obs-history``, ``--obs-normaliser``),
 its network (``--denoiser``, ``--obs-encoder``, ``--policy``) or its training (``--pretrain-steps``, ``--lr``), the rest is the experiment
@@ -87,7 +87,7 @@ class Args:
     the grasp; 0 2 4 5 adds the carry, from the object lifted to over the goal)"""
     demo_settle: tuple[float, float] | None = None
     """Square only: the demonstrator holds the nut over the peg for this many steps (drawn, at speed 1) before
-    lowering it (SquareConfig.demo_settle; default 0 0: no hold)"""
+    lowering it (SquareConfig.demo_settle; default 9 12; 0 0: no hold)"""
     demos: int | None = None
     """demos to generate when the demo file is missing (the experiment's if unset)"""
     demo_file: str | None = None

@@ -4,7 +4,7 @@ and finish (robosuite's success: on the peg, released).
     python experiments/square_stages.py runs/square --episodes 64
     python experiments/square_stages.py runs/square --pretrain-steps 30000   # continue pre-training first
     python experiments/square_stages.py --demonstrator 1 3 --episodes 64    # the scripted demos, played x1 and x3
-    python experiments/square_stages.py --demonstrator 2 --demo-settle 9 12  # ... holding the nut over the peg first
+    python experiments/square_stages.py --demonstrator 2 --demo-settle 0 0  # ... without its hold over the peg
     python experiments/square_stages.py --grasp-errors --episodes 32        # the demonstrator's grasp displaced
 
 Reads the run's config.json and its pre-training checkpoint (``RUN/checkpoints/pretrain``). With
@@ -124,8 +124,9 @@ class Args:
     grasp_errors: bool = False
     """instead of a run's policies: the demonstrator at the demos' pace with its grasp displaced in each of
     grasp_errors' ways, uncorrected: how precise a policy's grasp must be"""
-    demo_settle: tuple[float, float] = (0.0, 0.0)
-    """with --demonstrator: its hold over the peg before lowering, steps at speed 1 (SquareConfig.demo_settle)"""
+    demo_settle: tuple[float, float] | None = None
+    """with --demonstrator or --grasp-errors: its hold over the peg before lowering, steps at speed 1
+    (SquareConfig.demo_settle, 9 12 by default; 0 0: no hold)"""
     episodes: int = 64
     """rollouts per lane (or per speed)"""
     pretrain_steps: int | None = None
@@ -138,15 +139,18 @@ def main(argv: list[str] | None = None) -> None:
     if (args.run is not None) + (args.demonstrator is not None) + args.grasp_errors != 1:
         raise SystemExit("error: give one of a run directory, --demonstrator SPEED ... or --grasp-errors")
     table = "| {} | " + " | ".join(STAGES) + " |\n|---|" + "---|" * len(STAGES)
+    # the demonstrator's own rollouts (--demonstrator, --grasp-errors) in Square's config, but for its hold
+    settle = {} if args.demo_settle is None else {"demo_settle": tuple(args.demo_settle)}
+    demonstrator_env = square.Square(dataclasses.replace(square.default_config(), **settle))
     if args.grasp_errors:
-        env = square.Square()
+        env = demonstrator_env
         print(f"scripted demonstrator with its grasp displaced, {args.episodes} episodes each\n"
               + table.format("grasp error"))
         for (name, *_), reached in zip(grasp_errors(env), grasp_error_stages(env, args.episodes, jax.random.key(0))):
             print_row(name, reached)
         return
     if args.demonstrator:
-        env = square.Square(dataclasses.replace(square.default_config(), demo_settle=tuple(args.demo_settle)))
+        env = demonstrator_env
         print(f"scripted demonstrator, {args.episodes} episodes per speed\n" + table.format("speed"))
         for speed in args.demonstrator:
             # one key for every speed: the same resets, so the speeds are compared on the same episodes

@@ -75,11 +75,11 @@ def test_scene_options_change_the_env_and_its_demo_file():
     carried = imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4, 5)))
     assert carried.make_env().cfg.demo_noise_windows == ((0, 2), (4, 5))
     assert experiment.default_demo_file(carried, carried.make_env()) != experiment.default_demo_file(default, env)
-    held = imitation.chosen_experiment(imitation.Args(demo_settle=(9.0, 12.0)))
-    assert held.make_env().cfg.demo_settle == (9.0, 12.0) and env.cfg.demo_settle == (0.0, 0.0)
-    assert experiment.default_demo_file(held, held.make_env()) != experiment.default_demo_file(default, env)
+    unheld = imitation.chosen_experiment(imitation.Args(demo_settle=(0.0, 0.0)))
+    assert unheld.make_env().cfg.demo_settle == (0.0, 0.0) and env.cfg.demo_settle == (9.0, 12.0)
+    assert experiment.default_demo_file(unheld, unheld.make_env()) != experiment.default_demo_file(default, env)
     with pytest.raises(InputError, match="for --task square"):
-        imitation.chosen_experiment(imitation.Args(task="can", demo_settle=(9.0, 12.0)))
+        imitation.chosen_experiment(imitation.Args(task="can", demo_settle=(0.0, 0.0)))
     with pytest.raises(InputError, match="pairs of waypoints"):
         imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4)))
     can_default, can_dart = (imitation.chosen_experiment(imitation.Args(task="can", **noise)).make_env()

@@ -144,12 +144,13 @@ def test_the_demonstrator_grasps_the_handle_clear_of_the_ring(env, states):
 
 
 def test_the_demonstrator_can_hold_the_nut_over_the_peg_before_lowering(env, states):
-    """SquareConfig.demo_settle inserts a hold over the peg (waypoint 6) of that many steps times the demo's
-    pace, and leaves the rest of the plan as it was; (0, 0), the default, holds for no time."""
+    """SquareConfig.demo_settle (default 9-12 steps) inserts a hold over the peg (waypoint 6) of that many steps
+    times the demo's pace, and leaves the rest of the plan as it was; (0, 0) holds for no time."""
     state = jax.tree.map(lambda x: x[0], states)
-    plain = square.demo_plan(env, jax.random.key(0), state)
-    held = square.demo_plan(square.Square(dataclasses.replace(env.cfg, demo_settle=(9.0, 12.0))), jax.random.key(0),
-                            state)
+    assert env.cfg.demo_settle == (9.0, 12.0)
+    plain = square.demo_plan(square.Square(dataclasses.replace(env.cfg, demo_settle=(0.0, 0.0))), jax.random.key(0),
+                             state)
+    held = square.demo_plan(env, jax.random.key(0), state)
     assert float(plain.arrive[6] - plain.arrive[5]) == 0.0
     hold = float(held.arrive[6] - held.arrive[5])
     assert 9.0 * 0.85 <= hold <= 12.0 * 1.2
