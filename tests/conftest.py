@@ -2,11 +2,16 @@
 
 import os
 
-import jax.numpy as jnp
+# Compiling dominates the suite on the CPU: without LLVM's expensive passes Square's env step compiles in about
+# two thirds of the time and runs as fast, its smoke run takes 5:10 instead of 6:34 (2-core CPU beside another
+# job, 2026-12-21); set before anything starts JAX, so that the tests' subprocesses inherit it
+os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_llvm_disable_expensive_passes=true".strip()
 
-import sajax  # noqa: F401  (the CPU XLA flag, before anything starts JAX)
-from envs import maze
-from sajax import platform
+import jax.numpy as jnp  # noqa: E402
+
+import sajax  # noqa: F401, E402  (the CPU XLA flag, before anything starts JAX)
+from envs import maze  # noqa: E402
+from sajax import platform  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 platform.enable_compilation_cache()  # the tests' many processes share compiled programs (SAJAX_COMPILE_CACHE)

@@ -15,7 +15,8 @@ from sajax.errors import InputError
 
 @pytest.mark.slow
 def test_one_and_four_devices_agree():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
+    env = dict(os.environ, XLA_FLAGS=f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4",
+               JAX_PLATFORMS="cpu")
     out = subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__), "sharded_finetune.py")], env=env,
                          check=True, capture_output=True, text=True, cwd=os.path.dirname(os.path.dirname(__file__)))
     runs = json.loads(out.stdout.strip().splitlines()[-1])
