@@ -14,7 +14,7 @@ counted once complete; each completion rewards 1. An episode succeeds, and ends,
 ``KitchenConfig.subtasks_to_succeed`` of them are complete (4: the paper's main measure; 7 counts how many an
 episode completes before its time limit, ``metrics["subtasks"]``). One control step holds the action for
 ``substeps`` physics steps of 2 ms (0.08 s, 12.5 Hz, the original's frame skip of 40). ``demo_plan`` and
-``demo_action`` script four subtasks in a random order (``make_demos``); there is no experiment file yet.
+``demo_action`` script four subtasks in a random order (``make_demos``); experiments/kitchen_dppo.py runs it.
 """
 
 from __future__ import annotations
@@ -46,6 +46,9 @@ SUBTASKS = {
 }
 COMPLETION_DISTANCE = 0.3
 ROBOT_JOINTS = 9  # 7 arm + 2 finger joints, the first qpos / qvel entries and the 9 actuators
+OBS_KEYS = ("robot_qpos", "robot_qvel", "object")  # the demo file's observation keys, in obs order
+OBS_SPLITS = (9, 9, 21)
+DEMONSTRATOR_VERSION = 1
 # the start of every episode: the robot in front of the counter, every door shut, the kettle on the bottom left burner
 INIT_QPOS = (0.148388, -1.768486, 1.843903, -2.476858, 0.260252, 0.712533, 1.595154, 0.047927, 0.037135,
              -2.66e-04, -5.18e-05, 3.13e-05, -4.51e-05, -3.91e-06, -4.23e-05, 6.28e-05, 4.05e-05, 4.63e-04,

@@ -35,7 +35,7 @@ def load(path: str) -> dict:
 
 
 INT_FIELDS = ("iteration", "env_steps", "failed_episodes", "diverged_chunks")
-FLOAT_FIELDS = ("success_rate", "execution_time", "path_length")
+FLOAT_FIELDS = ("success_rate", "execution_time", "path_length", "subtasks")
 
 
 def load_unfinished(run_dir: str) -> dict:
@@ -77,16 +77,20 @@ def paper_table(task: str) -> tuple:
 
 
 def table(merged: dict, goals: list[tuple[float, float]]) -> str:
+    subtasks = all("subtasks" in seed["final"] for seeds in merged["runs"].values() for seed in seeds)
+
     def finals(seeds: list[dict]) -> list[str]:
         last = [seed["final"] for seed in seeds]
         return [report.fmt([p["success_rate"] for p in last]), report.fmt([p["execution_time"] for p in last], 1),
-                report.path_efficiency(last, merged["reference_path_length"])]
+                report.path_efficiency(last, merged["reference_path_length"])] + (
+                    [report.fmt([p["subtasks"] for p in last])] if subtasks else [])
 
     lines = [f"# {merged['task']}: env steps (failed episodes) to first reach (success rate, speed-up)", "",
              f"Reference: pre-trained No-Accel execution time {merged['reference_time']:.2f} steps. "
              "Mean over the seeds that reached the goal; [reached / seeds]; N/A when none did.", "",
              *report.steps_to_goal_table(merged["runs"], goals, merged["reference_time"], finals,
-                                         ("final success", "final time", "final path efficiency"), merged["paper"])]
+                                         ("final success", "final time", "final path efficiency")
+                                         + (("final subtasks",) if subtasks else ()), merged["paper"])]
     return "\n".join(lines) + "\n"
 
 

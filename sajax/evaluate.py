@@ -25,7 +25,8 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
     """Success rate over ``num_episodes`` and execution time = mean length of the successful ones.
 
     Each env's first episode counts; what auto-reset starts after it is ignored. Envs that report a
-    ``path_length`` metric also get the mean path length of the successful episodes.
+    ``path_length`` metric also get the mean path length of the successful episodes; envs with a ``subtasks``
+    metric (the kitchen), the mean count of subtasks completed per episode, over all of them.
     """
     key_reset, key_roll = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(key_reset, num_episodes))
@@ -60,6 +61,8 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
     }
     if "path_length" in metrics:
         result["path_length"] = mean_of_successes(metrics["path_length"])
+    if "subtasks" in metrics:
+        result["subtasks"] = metrics["subtasks"].mean()
     return result
 
 

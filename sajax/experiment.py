@@ -18,6 +18,7 @@ import os
 from typing import Any, Callable
 
 from envs.core import Env
+from envs.kitchen import Kitchen
 from envs.panda import PandaTask
 from sajax import data, dppo, parl, pretrain
 from sajax.baselines.demospeedup import DemoSpeedupConfig
@@ -25,7 +26,7 @@ from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.errors import InputError
 from sajax.policy import PolicySpec
 
-NAMES = ("maze", "lift", "can", "square")  # experiments/<name>_dppo.py
+NAMES = ("maze", "lift", "can", "square", "kitchen")  # experiments/<name>_dppo.py
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +53,9 @@ class Experiment:
     # in code (not through the env config) never reads the demos of the one before
     demonstrator_version: int = 1
     iterations: int = 60  # DPPO iterations when --iterations is unset
+    # what --smoke changes in the env's config: a time limit a few chunks long, or whatever lets the demonstrator
+    # succeed that fast
+    smoke_env: tuple[tuple[str, Any], ...] = (("time_limit", 40),)
 
 
 def load(name: str) -> Experiment:
@@ -62,8 +66,9 @@ def load(name: str) -> Experiment:
 
 
 def has_robot(env: Env) -> bool:
-    """Whether ``env`` is a robot task, whose physics options (timestep, contact cap, impl) can change."""
-    return isinstance(env, PandaTask)
+    """Whether ``env`` is a robot task, whose physics options (impl; the Panda tasks' timestep and contact cap
+    too) can change."""
+    return isinstance(env, (PandaTask, Kitchen))
 
 
 def with_physics(experiment: Experiment, timestep: float | None = None, max_contact_points: int | None = None,
@@ -95,7 +100,7 @@ def smoke_sized(experiment: Experiment) -> Experiment:
 
     def make_env() -> Env:  # a new env from a changed config: the experiment's own env is never modified
         env = experiment.make_env()
-        return type(env)(dataclasses.replace(env.cfg, time_limit=min(env.cfg.time_limit, 40)))
+        return type(env)(dataclasses.replace(env.cfg, **dict(experiment.smoke_env)))
 
     return dataclasses.replace(
         experiment, make_env=make_env, num_demos=4,

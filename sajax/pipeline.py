@@ -37,8 +37,8 @@ from sajax.policy import PolicySpec
 from sajax.runconfig import RunConfig
 
 LOG_FIELDS = ("method", "seed", "iteration", "env_steps", "failed_episodes", "diverged_chunks", "success_rate",
-              "execution_time", "path_length", "train/success_rate", "train/episode_length", "losses/pg", "losses/v",
-              "diag/approx_kl", "diag/clipfrac", "diag/explained_variance", "train/updates_per_env_step",
+              "execution_time", "path_length", "subtasks", "train/success_rate", "train/episode_length", "losses/pg",
+              "losses/v", "diag/approx_kl", "diag/clipfrac", "diag/explained_variance", "train/updates_per_env_step",
               "losses/q", "losses/bc", "train/q", "train/epsilon", "train/mean_tempo", "finetune_s")
 
 
@@ -306,8 +306,9 @@ def _fine_tune(ctx: _Context, phase: _Phase, pretrained: tuple[Any, dict] | None
             point = {"iteration": iteration, "env_steps": int(steps[i]), "failed_episodes": int(failed[i]),
                      "diverged_chunks": int(diverged[i]), "success_rate": float(result["success_rate"][i]),
                      "execution_time": float(result["execution_time"][i])}
-            if "path_length" in result:
-                point["path_length"] = float(result["path_length"][i])
+            for name in ("path_length", "subtasks"):  # what some envs measure besides success
+                if name in result:
+                    point[name] = float(result[name][i])
             curves[i].append(point)
             rows.append({"method": method, "seed": seed, **point, "finetune_s": round(timings["finetune_s"], 1),
                          **{k: float(v[i]) for k, v in (metrics or {}).items()}})

@@ -46,11 +46,15 @@ def write_csv(path: str, rows: Sequence[dict], fields: Sequence[str]) -> None:
 
 
 def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> None:
-    """Success rate and execution time vs env steps: one line per method, 95 % CI band across seeds."""
-    fig, axes = subplots(1, 2, figsize=(11, 4))
+    """Success rate and execution time (and subtasks completed per episode, where the env counts them) vs env
+    steps: one line per method, 95 % CI band across seeds."""
+    keys = ["success_rate", "execution_time"]
+    if all("subtasks" in p for seeds in runs.values() for curve in seeds for p in curve):
+        keys.append("subtasks")
+    fig, axes = subplots(1, len(keys), figsize=(5.5 * len(keys), 4))
     for method, seeds in runs.items():
         steps = np.asarray([p["env_steps"] for p in seeds[0]], np.float64)
-        for ax, key in zip(axes, ("success_rate", "execution_time")):
+        for ax, key in zip(axes, keys):
             values = [[p[key] for p in curve] for curve in seeds]
             stats = [mean_ci(column) for column in zip(*values)]
             mean = np.asarray([s[0] for s in stats])
@@ -60,6 +64,8 @@ def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> Non
     axes[0].set_ylabel("success rate")
     axes[0].set_ylim(-0.02, 1.02)
     axes[1].set_ylabel("execution time (env steps)")
+    if len(keys) == 3:
+        axes[2].set_ylabel("subtasks completed per episode")
     for ax in axes:
         ax.set_xlabel("fine-tuning env steps")
         ax.grid(alpha=0.3)
@@ -85,15 +91,17 @@ def save_figure(fig, path: str) -> None:
 
 
 def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
-    """The markdown summary: pre-trained and final success / execution time, then steps to each goal."""
+    """The markdown summary: pre-trained and final success / execution time (and subtasks completed per episode,
+    where the env counts them), then steps to each goal."""
+    subtasks = all("subtasks" in s["curve"][-1] for m in results["methods"] for s in results["runs"][m])
     lines = [f"# {results['task']}: " + ", ".join(results["methods"]), "",
              f"Seeds: {results['seeds']}. Evaluation: {results['eval_episodes']} rollouts per point. "
              f"Reference execution time (pre-trained No-Accel): {results['reference_time']:.2f} steps. "
              "Path efficiency: the demos' mean path length over the policy's (successful rollouts; > 1 is shorter).",
              "", *_wall_clock(results),
              "| method | pre-trained success | pre-trained time | final success | final time | env steps |"
-             " final path efficiency |",
-             "|---|---|---|---|---|---|---|"]
+             " final path efficiency |" + (" pre-trained subtasks | final subtasks |" if subtasks else ""),
+             "|---|---|---|---|---|---|---|" + ("---|---|" if subtasks else "")]
     for method in results["methods"]:
         seeds = results["runs"][method]
         first = [s["curve"][0] for s in seeds]
@@ -101,7 +109,9 @@ def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
         lines.append(f"| {method} | {fmt([p['success_rate'] for p in first])} | "
                      f"{fmt([p['execution_time'] for p in first], 1)} | {fmt([p['success_rate'] for p in last])} | "
                      f"{fmt([p['execution_time'] for p in last], 1)} | {int(np.mean([p['env_steps'] for p in last]))} |"
-                     f" {path_efficiency(last, results.get('reference_path_length'))} |")
+                     f" {path_efficiency(last, results.get('reference_path_length'))} |"
+                     + (f" {fmt([p['subtasks'] for p in first])} | {fmt([p['subtasks'] for p in last])} |"
+                        if subtasks else ""))
     if goals:
         lines += ["", "Env steps (failed episodes) to first reach (success, speed-up), mean over the seeds that "
                   "reached it; [reached / seeds]:", "",

@@ -14,6 +14,7 @@ from typing import Any, Literal
 import jax
 
 from envs.core import Env
+from envs.panda import PandaTask
 from sajax import dppo, io, parl, pretrain
 from sajax.baselines.demospeedup import DemoSpeedupConfig
 from sajax.baselines.speedtuning import SpeedTuningConfig
@@ -299,13 +300,14 @@ def gpu_sized_notice(config: RunConfig, env: Env) -> str | None:
 
 
 def resolved_impl(experiment: Experiment, args: Args) -> str:
-    """``--impl auto``: MuJoCo Warp for a robot task on an NVIDIA GPU where warp-lang imports (the fastest
+    """``--impl auto``: MuJoCo Warp for a Panda task on an NVIDIA GPU where warp-lang imports (the fastest
     physics there) unless ``--max-contact-points`` asks for MJX-JAX's cap; MJX-JAX otherwise."""
     import importlib.util
 
     if not on_nvidia_gpu() or args.max_contact_points is not None or importlib.util.find_spec("warp") is None:
         return "jax"
-    return "warp" if has_robot(experiment.make_env()) else "jax"
+    # the Panda tasks only: the kitchen on Warp (--impl warp) is not measured yet
+    return "warp" if isinstance(experiment.make_env(), PandaTask) else "jax"
 
 
 def on_nvidia_gpu() -> bool:

@@ -14,7 +14,7 @@ from sajax.policy import PolicySpec
 
 class Countdown:
     """Ignores its actions: an episode lasts a drawn number of steps and succeeds when that number is even;
-    odd ones run into the time limit. Its path_length metric is the drawn number."""
+    odd ones run into the time limit. Its path_length metric is the drawn number, its subtasks that number mod 3."""
 
     observation_size, action_size, time_limit = 1, 2, 24
 
@@ -23,7 +23,8 @@ class Countdown:
         length = jax.random.randint(draw, (), 3, 20)
         return State(physics=length, obs=jnp.zeros(1), reward=jnp.float32(0), done=jnp.bool_(False),
                      truncated=jnp.bool_(False), steps=jnp.int32(0), key=key,
-                     metrics={"success": jnp.float32(0), "path_length": length.astype(jnp.float32)})
+                     metrics={"success": jnp.float32(0), "path_length": length.astype(jnp.float32),
+                              "subtasks": (length % 3).astype(jnp.float32)})
 
     def step(self, state, action):
         success = (state.steps + 1 == state.physics) & (state.physics % 2 == 0)
@@ -31,10 +32,10 @@ class Countdown:
 
 
 def expected(env, key, num_episodes):
-    """The first episodes' outcomes, straight from the reset draws."""
+    """The first episodes' outcomes, straight from the reset draws: success rate, execution time, subtasks."""
     lengths = np.asarray(jax.vmap(env.reset)(jax.random.split(jax.random.split(key)[0], num_episodes)).physics)
     success = lengths % 2 == 0
-    return success.mean(), lengths[success].mean()
+    return success.mean(), lengths[success].mean(), (lengths % 3).mean()
 
 
 def tiny_policy():
@@ -49,11 +50,12 @@ def test_first_episodes_are_counted_once():
     env, num_episodes, key = Countdown(), 64, jax.random.key(3)
     policy, params, norms = tiny_policy()
     result = jax.jit(lambda k: evaluate(policy, env, norms, params, params, k, num_episodes))(key)
-    success_rate, execution_time = expected(env, key, num_episodes)
+    success_rate, execution_time, subtasks = expected(env, key, num_episodes)
     assert 0.2 < success_rate < 0.8  # both kinds of episode are there
     np.testing.assert_allclose(result["success_rate"], success_rate)
     np.testing.assert_allclose(result["execution_time"], execution_time, rtol=1e-6)
     np.testing.assert_allclose(result["path_length"], execution_time, rtol=1e-6)  # the metric at each first end
+    np.testing.assert_allclose(result["subtasks"], subtasks, rtol=1e-6)  # over every first episode, failed ones too
     assert np.isnan(result["lengths"]).sum() == round((1 - success_rate) * num_episodes)
 
 

@@ -85,7 +85,7 @@ def test_demos_only_makes_the_demo_file_and_stops(tmp_path, monkeypatch):
     assert not os.path.exists("out")  # no run started
 
 
-@pytest.mark.parametrize("name", ["maze", "lift", "can", "square"])
+@pytest.mark.parametrize("name", ["maze", "lift", "can", "square", "kitchen"])
 def test_every_experiment_task_fits_its_env(name):
     """Each experiments/<task>_dppo.py's Task agrees with its env: the policy's and the demo file's sizes, and an
     iteration holds a minibatch. What the Lift and Can runs share with Square's end-to-end smoke test is the

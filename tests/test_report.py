@@ -54,3 +54,22 @@ def test_table_from_an_unfinished_run(tmp_path):
     # beside each goal, the paper's Table 1 (experiments/lift_dppo.py's paper)
     assert "| (0.99, ×2) | the paper |" in text
     assert cells == {"noaccel": ["N/A [0/1]", "3.6M (5.5K)"], "speedaug": ["3.2K (4) [1/1]", "0.7M (1.4K)"]}
+
+
+def test_subtasks_counted_by_the_env_are_reported(tmp_path):
+    """The kitchen's evaluation points carry subtasks completed per episode: the summary, the report's table and
+    the curves show them; other tasks' tables stay as they were."""
+    curves = [[point(0, 0, 0.5, 300.0) | {"subtasks": 3.0}, point(1000, 2, 0.75, 250.0) | {"subtasks": 3.5}]]
+    results = {"task": "kitchen", "methods": ["speedaug"], "seeds": 1, "eval_episodes": 4, "reference_time": 300.0,
+               "runs": {"speedaug": [report.seed_record(0, c) for c in curves]}}
+    summary = report.summary_table(results, [(0.99, 1.5)])
+    header, _, row = [line for line in summary.splitlines() if line.startswith("|")][:3]
+    assert header.endswith("| pre-trained subtasks | final subtasks |")
+    assert row.endswith("| 3.00 ± 0.00 | 3.50 ± 0.00 |")
+    report.plot_curves(str(tmp_path / "curves.png"), {"speedaug": curves}, "kitchen")
+    assert os.path.getsize(tmp_path / "curves.png") > 0
+    fake_run(tmp_path / "run", "speedaug", curves)
+    text = report_script.main([str(tmp_path / "run"), "--goals", "0.99,1.5", "--out", str(tmp_path / "out")])
+    assert "| final subtasks |" in text and "| 3.50 ± 0.00 |" in text
+    del results["runs"]["speedaug"][0]["curve"][-1]["subtasks"]
+    assert "subtasks" not in report.summary_table(results, [])
