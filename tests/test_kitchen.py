@@ -119,3 +119,21 @@ def test_demo_plan_reaches_its_waypoints(env, start):
         reached.append(data.site_xpos[env.hand_site].copy())
     error = np.linalg.norm(np.asarray(reached) - wanted, axis=1)
     assert np.median(error) < 0.005 and error.max() < 0.03, np.round(error, 3)  # the microwave's swing: 2.5 cm
+
+
+@pytest.mark.extended  # the kitchen's recorder, fine-tuning and evaluation compile for minutes on the CPU: make smoke
+def test_kitchen_experiment_smoke(tmp_path, monkeypatch):
+    """python experiments/kitchen_dppo.py --smoke, in process: one-subtask scripted demos, pre-training, DPPO,
+    evaluation, with the subtasks completed per episode in every evaluation point and the summary."""
+    from sajax import data, experiment, pipeline, runconfig
+
+    monkeypatch.chdir(tmp_path)
+    kitchen_experiment = experiment.load("kitchen")
+    args = runconfig.Args(method=("speedaug",), seeds=1, smoke=True, out=str(tmp_path / "out"), progress=False)
+    results = pipeline.run(kitchen_experiment, runconfig.resolve(kitchen_experiment, args))
+    curve = results["runs"]["speedaug"][0]["curve"]
+    assert [p["iteration"] for p in curve] == [0, 1, 2] and all(0 <= p["subtasks"] <= 1 for p in curve)
+    assert "final subtasks" in (tmp_path / "out" / "summary.md").read_text()
+    (demo_file,) = (tmp_path / "runs" / "demos").glob("kitchen_*_smoke.hdf5")
+    demos = data.load_demos(str(demo_file), kitchen.OBS_KEYS)
+    assert len(demos) == 4 and all(d["obs"].shape[1] == 39 and d["actions"].shape[1] == 9 for d in demos)
