@@ -77,7 +77,7 @@ def paper_table(task: str) -> tuple:
 
 
 def table(merged: dict, goals: list[tuple[float, float]]) -> str:
-    subtasks = all("subtasks" in seed["final"] for seeds in merged["runs"].values() for seed in seeds)
+    subtasks = report.counts_subtasks(seed["final"] for seeds in merged["runs"].values() for seed in seeds)
 
     def finals(seeds: list[dict]) -> list[str]:
         last = [seed["final"] for seed in seeds]

@@ -141,16 +141,14 @@ def main(argv: list[str] | None = None) -> None:
     table = "| {} | " + " | ".join(STAGES) + " |\n|---|" + "---|" * len(STAGES)
     # the demonstrator's own rollouts (--demonstrator, --grasp-errors) in Square's config, but for its hold
     settle = {} if args.demo_settle is None else {"demo_settle": tuple(args.demo_settle)}
-    demonstrator_env = square.Square(dataclasses.replace(square.default_config(), **settle))
+    env = square.Square(dataclasses.replace(square.default_config(), **settle))
     if args.grasp_errors:
-        env = demonstrator_env
         print(f"scripted demonstrator with its grasp displaced, {args.episodes} episodes each\n"
               + table.format("grasp error"))
         for (name, *_), reached in zip(grasp_errors(env), grasp_error_stages(env, args.episodes, jax.random.key(0))):
             print_row(name, reached)
         return
     if args.demonstrator:
-        env = demonstrator_env
         print(f"scripted demonstrator, {args.episodes} episodes per speed\n" + table.format("speed"))
         for speed in args.demonstrator:
             # one key for every speed: the same resets, so the speeds are compared on the same episodes

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import csv
 import math
-from typing import Callable, Sequence
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -45,11 +45,17 @@ def write_csv(path: str, rows: Sequence[dict], fields: Sequence[str]) -> None:
         writer.writerows(rows)
 
 
+def counts_subtasks(points: Iterable[dict]) -> bool:
+    """Whether evaluation ``points`` carry the subtasks completed per episode (an env that counts them: the
+    kitchen), so that tables and curves show them."""
+    return all("subtasks" in p for p in points)
+
+
 def plot_curves(path: str, runs: dict[str, list[list[dict]]], title: str) -> None:
     """Success rate and execution time (and subtasks completed per episode, where the env counts them) vs env
     steps: one line per method, 95 % CI band across seeds."""
     keys = ["success_rate", "execution_time"]
-    if all("subtasks" in p for seeds in runs.values() for curve in seeds for p in curve):
+    if counts_subtasks(p for seeds in runs.values() for curve in seeds for p in curve):
         keys.append("subtasks")
     fig, axes = subplots(1, len(keys), figsize=(5.5 * len(keys), 4))
     for method, seeds in runs.items():
@@ -93,7 +99,7 @@ def save_figure(fig, path: str) -> None:
 def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
     """The markdown summary: pre-trained and final success / execution time (and subtasks completed per episode,
     where the env counts them), then steps to each goal."""
-    subtasks = all("subtasks" in s["curve"][-1] for m in results["methods"] for s in results["runs"][m])
+    subtasks = counts_subtasks(s["curve"][-1] for m in results["methods"] for s in results["runs"][m])
     lines = [f"# {results['task']}: " + ", ".join(results["methods"]), "",
              f"Seeds: {results['seeds']}. Evaluation: {results['eval_episodes']} rollouts per point. "
              f"Reference execution time (pre-trained No-Accel): {results['reference_time']:.2f} steps. "

@@ -2,9 +2,10 @@
 
 import os
 
-# Compiling dominates the suite on the CPU: without LLVM's expensive passes Square's env step compiles in about
-# two thirds of the time and runs as fast, its smoke run takes 5:10 instead of 6:34 (2-core CPU beside another
-# job, 2026-12-21); set before anything starts JAX, so that the tests' subprocesses inherit it
+# Compiling dominates the suite on the CPU: without LLVM's expensive passes `python experiments/square_dppo.py
+# --seeds 1 --smoke` (fresh compilation cache) takes 5 min 10 s instead of 6 min 34 s, its demos included
+# (2-core CPU beside another job, 2026-12-21); set before anything starts JAX, so that the tests' subprocesses
+# inherit it
 os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_llvm_disable_expensive_passes=true".strip()
 
 import jax.numpy as jnp  # noqa: E402
