@@ -23,7 +23,7 @@ class State:
     truncated: jax.Array  # () bool, hit the time limit at the last step
     steps: jax.Array  # () int32, env steps in this episode
     key: jax.Array  # the env's own key, split for each reset
-    metrics: dict[str, jax.Array]  # () float32 values, e.g. {"success": ...}
+    metrics: dict[str, jax.Array]  # float32 values, () or per subtask (S,), e.g. {"success": ...}
 
 
 class Env(Protocol):

@@ -12,7 +12,8 @@ The scene is envs/assets/kitchen.xml (derive_kitchen.py: the original model with
 subtask is complete when its joints come within COMPLETION_DISTANCE (Euclidean) of their goal, and stays
 counted once complete; each completion rewards 1. An episode succeeds, and ends, when
 ``KitchenConfig.subtasks_to_succeed`` of them are complete (4: the paper's main measure; 7 counts how many an
-episode completes before its time limit, ``metrics["subtasks"]``). One control step holds the action for
+episode completes before its time limit, ``metrics["subtasks"]``; ``metrics["subtask_times"]`` (S,) the step at which
+the k-th of them completed, 0 while not). One control step holds the action for
 ``substeps`` physics steps of 2 ms (0.08 s, 12.5 Hz, the original's frame skip of 40). ``demo_plan`` and
 ``demo_action`` script four subtasks in a random order (``make_demos``); experiments/kitchen_dppo.py runs it.
 """
@@ -151,7 +152,8 @@ class Kitchen:
         zero = jnp.float32(0.0)
         return strongly_typed(State(physics=physics, obs=self.obs(physics), reward=zero, done=jnp.bool_(False),
                                     truncated=jnp.bool_(False), steps=jnp.int32(0), key=key,
-                                    metrics={"success": zero, "subtasks": zero}))
+                                    metrics={"success": zero, "subtasks": zero,
+                                             "subtask_times": jnp.zeros(len(SUBTASKS), jnp.float32)}))
 
     def step(self, state: State, action: jax.Array) -> State:
         ctrl = jnp.clip(action, self.ctrl_range[:, 0], self.ctrl_range[:, 1])
@@ -173,7 +175,11 @@ class Kitchen:
         count = completed.sum()
         stepped = finish_step(self, state, physics, self.obs(physics), count >= self.cfg.subtasks_to_succeed,
                               reward=(completed & ~before).sum().astype(jnp.float32))
-        return stepped.replace(metrics={**stepped.metrics, "subtasks": count.astype(jnp.float32)})
+        # the k-th subtask's completion step for each k this step reached (several may complete in one step)
+        ks = jnp.arange(len(SUBTASKS))
+        reached = (ks >= before.sum()) & (ks < count)
+        times = jnp.where(reached, stepped.steps.astype(jnp.float32), state.metrics["subtask_times"])
+        return stepped.replace(metrics={**stepped.metrics, "subtasks": count.astype(jnp.float32), "subtask_times": times})
 
     def raw_physics_step(self, physics: KitchenPhysics) -> KitchenPhysics:
         """``substeps`` plain ``mjx.step`` calls at the current controls: the physics ceiling for benchmarks."""

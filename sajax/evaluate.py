@@ -3,6 +3,7 @@
 Shapes:
     E   evaluation episodes, run as E parallel envs, one episode each (chunk steps until all have ended,
         at most enough to reach the env's time limit)
+    S   subtasks, for an env that counts them (the kitchen)
 """
 
 from __future__ import annotations
@@ -26,7 +27,9 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
 
     Each env's first episode counts; what auto-reset starts after it is ignored. Envs that report a
     ``path_length`` metric also get the mean path length of the successful episodes; envs with a ``subtasks``
-    metric (the kitchen), the mean count of subtasks completed per episode, over all of them.
+    metric (the kitchen), the mean count of subtasks completed per episode, over all of them, and with
+    ``subtask_times`` (the step at which each episode completed its k-th subtask, 0 before), ``time_to_subtasks``:
+    (S,) for each k the mean over the episodes that completed k subtasks (NaN where none did).
     """
     key_reset, key_roll = jax.random.split(key)
     state = jax.vmap(env.reset)(jax.random.split(key_reset, num_episodes))
@@ -63,6 +66,10 @@ def evaluate(policy: PolicySpec, env: Env, norms: Normalisers, frozen: Any, fine
         result["path_length"] = mean_of_successes(metrics["path_length"])
     if "subtasks" in metrics:
         result["subtasks"] = metrics["subtasks"].mean()
+    if "subtask_times" in metrics:
+        times = metrics["subtask_times"]  # (E, S)
+        reached = (times > 0).sum(axis=0)
+        result["time_to_subtasks"] = jnp.where(reached > 0, times.sum(axis=0) / jnp.maximum(reached, 1), jnp.nan)
     return result
 
 

@@ -309,6 +309,8 @@ def _fine_tune(ctx: _Context, phase: _Phase, pretrained: tuple[Any, dict] | None
             for name in ("path_length", "subtasks"):  # what some envs measure besides success
                 if name in result:
                     point[name] = float(result[name][i])
+            if "time_to_subtasks" in result:  # (S,) per lane: results.json only, log.csv keeps one value a cell
+                point["time_to_subtasks"] = [float(t) for t in result["time_to_subtasks"][i]]
             curves[i].append(point)
             rows.append({"method": method, "seed": seed, **point, "finetune_s": round(timings["finetune_s"], 1),
                          **{k: float(v[i]) for k, v in (metrics or {}).items()}})

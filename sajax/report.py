@@ -118,12 +118,28 @@ def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
                      f" {path_efficiency(last, results.get('reference_path_length'))} |"
                      + (f" {fmt([p['subtasks'] for p in first])} | {fmt([p['subtasks'] for p in last])} |"
                         if subtasks else ""))
+    lines += subtask_times_table(results)
     if goals:
         lines += ["", "Env steps (failed episodes) to first reach (success, speed-up), mean over the seeds that "
                   "reached it; [reached / seeds]:", "",
                   *steps_to_goal_table({m: results["runs"][m] for m in results["methods"]}, goals,
                                        results["reference_time"], paper=results.get("paper", ()))]
     return "\n".join(lines) + "\n"
+
+
+def subtask_times_table(results: dict) -> list[str]:
+    """Markdown rows, where the points carry ``time_to_subtasks`` (the kitchen): per method, the final policies'
+    mean step at which an episode completed its k-th subtask, for each k some episode reached; [] otherwise."""
+    finals = {m: [s["curve"][-1] for s in results["runs"][m]] for m in results["methods"]}
+    if not all("time_to_subtasks" in p for points in finals.values() for p in points):
+        return []
+    per_k = {m: np.asarray([p["time_to_subtasks"] for p in points], np.float64) for m, points in finals.items()}
+    reached = [k for k in range(next(iter(per_k.values())).shape[1]) if any((~np.isnan(t[:, k])).any() for t in per_k.values())]
+    if not reached:
+        return []
+    return ["", "Final policies: env steps into an episode at which it completed its k-th subtask (episodes that did):", "",
+            "| method | " + " | ".join(f"k = {k + 1}" for k in reached) + " |", "|---|" + "---|" * len(reached),
+            *(f"| {m} | " + " | ".join(fmt(t[:, k], 1) for k in reached) + " |" for m, t in per_k.items())]
 
 
 def path_efficiency(points: Sequence[dict], reference_path: float | None) -> str:

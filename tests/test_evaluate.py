@@ -14,7 +14,8 @@ from sajax.policy import PolicySpec
 
 class Countdown:
     """Ignores its actions: an episode lasts a drawn number of steps and succeeds when that number is even;
-    odd ones run into the time limit. Its path_length metric is the drawn number, its subtasks that number mod 3."""
+    odd ones run into the time limit. Its path_length metric is the drawn number, its subtasks that number mod 3,
+    its first subtask's time that number and its second's the number where it exceeds 10 (0, never, elsewhere)."""
 
     observation_size, action_size, time_limit = 1, 2, 24
 
@@ -24,7 +25,8 @@ class Countdown:
         return State(physics=length, obs=jnp.zeros(1), reward=jnp.float32(0), done=jnp.bool_(False),
                      truncated=jnp.bool_(False), steps=jnp.int32(0), key=key,
                      metrics={"success": jnp.float32(0), "path_length": length.astype(jnp.float32),
-                              "subtasks": (length % 3).astype(jnp.float32)})
+                              "subtasks": (length % 3).astype(jnp.float32),
+                              "subtask_times": jnp.stack([length, jnp.where(length > 10, length, 0)]).astype(jnp.float32)})
 
     def step(self, state, action):
         success = (state.steps + 1 == state.physics) & (state.physics % 2 == 0)
@@ -56,6 +58,8 @@ def test_first_episodes_are_counted_once():
     np.testing.assert_allclose(result["execution_time"], execution_time, rtol=1e-6)
     np.testing.assert_allclose(result["path_length"], execution_time, rtol=1e-6)  # the metric at each first end
     np.testing.assert_allclose(result["subtasks"], subtasks, rtol=1e-6)  # over every first episode, failed ones too
+    lengths = np.asarray(jax.vmap(env.reset)(jax.random.split(jax.random.split(key)[0], num_episodes)).physics)
+    np.testing.assert_allclose(result["time_to_subtasks"], [lengths.mean(), lengths[lengths > 10].mean()], rtol=1e-6)
     assert np.isnan(result["lengths"]).sum() == round((1 - success_rate) * num_episodes)
 
 

@@ -61,6 +61,8 @@ def test_score_counts_each_subtask_once_and_succeeds_at_four(env, start):
     # a completed subtask undone stays counted; the fourth completes the episode
     fourth = env.score(third, with_qpos(third, {22: 0.0, **goal_qpos("hinge cabinet")}))
     assert float(fourth.reward) == 1 and float(fourth.metrics["subtasks"]) == 4
+    # the step at which the k-th subtask completed: two at once at step 1, the third at 3, the fourth at 4
+    np.testing.assert_array_equal(fourth.metrics["subtask_times"], [1, 1, 3, 4, 0, 0, 0])
     assert bool(fourth.done) and float(fourth.metrics["success"]) == 1 and not bool(fourth.truncated)
 
 

@@ -73,3 +73,18 @@ def test_subtasks_counted_by_the_env_are_reported(tmp_path):
     assert "| final subtasks |" in text and "| 3.50 ± 0.00 |" in text
     del results["runs"]["speedaug"][0]["curve"][-1]["subtasks"]
     assert "subtasks" not in report.summary_table(results, [])
+
+
+def test_time_to_each_subtask_count_is_tabled_for_the_counts_reached():
+    """Two seeds' final points: the k-th subtask's mean completion step over the seeds that have one, the counts
+    no episode reached left out; no table where the points carry no such times."""
+    nan = float("nan")
+    finals = [[100.0, 180.0, nan, nan], [120.0, nan, nan, nan]]
+    runs = {"speedaug": [report.seed_record(s, [point(0, 0, 0.5, 300.0) | {"time_to_subtasks": t}])
+                         for s, t in enumerate(finals)]}
+    results = {"methods": ["speedaug"], "runs": runs}
+    rows = report.subtask_times_table(results)
+    assert rows[3] == "| method | k = 1 | k = 2 |" and rows[-1].startswith("| speedaug | 110.0 ± ")
+    assert rows[-1].endswith("| 180.0 ± 0.0 |")
+    del runs["speedaug"][1]["curve"][-1]["time_to_subtasks"]
+    assert report.subtask_times_table(results) == []
