@@ -3,6 +3,7 @@
     python experiments/demo_stats.py --task lift --num 200 --speeds 1 3
     python experiments/demo_stats.py --task square can --num 64 --speeds 1 3 --out runs/demo_stats.json
     python experiments/demo_stats.py --task square --num 64 --speeds 1 1.5 --timestep 0.005   # a physics preset
+    python experiments/demo_stats.py --task kitchen --num 64 --speeds 1 2   # success: four subtasks done
 
 Speed 3 plays the same motions three times faster (the gripper keeps its physical closing time): it shows
 that the demos are slow on purpose and a x3 speed-up is physically possible.
@@ -25,14 +26,14 @@ from sajax.io import write_json
 
 @dataclasses.dataclass(frozen=True)
 class Args:
-    task: tuple[Literal["lift", "can", "square"], ...] = ("lift",)
+    task: tuple[Literal["lift", "can", "square", "kitchen"], ...] = ("lift",)
     """the tasks whose demonstrator runs"""
     num: int = 200
     """demos per task and speed"""
     speeds: tuple[float, ...] = (1.0, 3.0)
     """speeds to play the demos at (1: the demo pace)"""
     timestep: float | None = None
-    """physics timestep in s (PandaConfig.at_timestep)"""
+    """physics timestep in s (PandaConfig.at_timestep; the Panda tasks only)"""
     max_contact_points: int | None = None
     """MJX's contact cap per condim group"""
     out: str | None = None
@@ -58,7 +59,8 @@ def main(argv: list[str] | None = None) -> None:
             except RuntimeError as err:  # the demonstrator failed in more than half of the episodes
                 print(f"| {task} | {speed:g} | {err} |", flush=True)
                 continue
-            row = {"task": task, "speed": speed, "timestep": cfg.panda.timestep,
+            timestep = cfg.panda.timestep if hasattr(cfg, "panda") else None  # the kitchen keeps its model's
+            row = {"task": task, "speed": speed, "timestep": timestep,
                    "max_contact_points": args.max_contact_points, **stats, "seconds": time.perf_counter() - start}
             rows.append(row)
             print(f"| {task} | {speed:g} | {row['tried']} | {row['success_rate']:.3f} | {row['mean_length']:.1f} | "
