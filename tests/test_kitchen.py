@@ -123,7 +123,9 @@ def test_demo_plan_reaches_its_waypoints(env, start):
     assert np.median(error) < 0.005 and error.max() < 0.03, np.round(error, 3)  # the microwave's swing: 2.5 cm
 
 
-@pytest.mark.extended  # the kitchen's recorder, fine-tuning and evaluation compile for minutes on the CPU: make smoke
+# make smoke only: about an hour on the 2-core CPU beside another job (2026-12-21), most of it the three evaluations'
+# 4 rollouts x 160 control steps x 40 physics steps and the compiling of the recorder, fine-tuning and evaluation
+@pytest.mark.extended
 def test_kitchen_experiment_smoke(tmp_path, monkeypatch):
     """python experiments/kitchen_dppo.py --smoke, in process: one-subtask scripted demos, pre-training, DPPO,
     evaluation, with the subtasks completed per episode in every evaluation point and the summary."""
@@ -135,6 +137,7 @@ def test_kitchen_experiment_smoke(tmp_path, monkeypatch):
     results = pipeline.run(kitchen_experiment, runconfig.resolve(kitchen_experiment, args))
     curve = results["runs"]["speedaug"][0]["curve"]
     assert [p["iteration"] for p in curve] == [0, 1, 2] and all(0 <= p["subtasks"] <= 1 for p in curve)
+    assert all(len(p["time_to_subtasks"]) == len(kitchen.SUBTASKS) for p in curve)
     assert "final subtasks" in (tmp_path / "out" / "summary.md").read_text()
     (demo_file,) = (tmp_path / "runs" / "demos").glob("kitchen_*_smoke.hdf5")
     demos = data.load_demos(str(demo_file), kitchen.OBS_KEYS)
