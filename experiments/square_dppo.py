@@ -30,7 +30,8 @@ EXPERIMENT = Experiment(
     policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512),
                       mlp_obs_dims=(512, 64), channels=(64, 128)),
     # 100K steps: with the obs encoder and the demos' DART noise and hold over the peg, SpeedAug's pre-trained
-    # policy succeeds in 0.88 of its rollouts (1 seed, 64 rollouts; docs/RESULTS.md)
+    # policy succeeds in 0.88 of its rollouts in 106.8 steps, No-Accel's in 0.97 in 171.7 (1 seed, 64 rollouts each;
+    # docs/RESULTS.md)
     pretrain=pretrain.PretrainConfig(steps=100_000, lr=3e-4, lr_final=1e-5),
     # 1024 envs x 8 chunks x 8 actions = 64K env steps per iteration (the paper: 61440 / batch 3840).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=8, minibatch_size=2048, actor_lr=1e-5),
