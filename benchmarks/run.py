@@ -8,6 +8,7 @@
     python benchmarks/run.py --tasks square --skip dppo pretrain --impl warp              # MuJoCo Warp's physics
     python benchmarks/run.py --tasks square --skip pretrain --impl warp --warp-graph-mode WARP_STAGED
     python benchmarks/run.py --tasks lift --envs 1024 4096 --skip env pretrain --parl   # PA-RL's iteration beside DPPO's
+    python benchmarks/run.py --tasks kitchen --envs 1024 4096 --denoisers mlp   # Franka Kitchen (not in the default set)
 
 Each task's policy, DPPO and PA-RL settings are those of its experiment file (experiments/<task>_dppo.py); only
 the env count changes, and the minibatch grows with it (to a tenth of an iteration's pairs) so that an
@@ -15,8 +16,9 @@ iteration does at most 100 updates at any env count (both reported); at CPU size
 iteration. The DPPO row also times the rollout alone (physics and the denoising passes), so that the rest
 of the iteration (GAE, log-probs and the updates) is its difference. Compile time is measured apart from
 run time (first call vs warm calls). Robot tasks also report the raw MJX physics of the same scene
-(``Panda.raw_physics_step``: ``mjx.step`` x substeps, the arm held up by its bias forces): the ceiling
-their env step can approach. On MuJoCo Warp (``--impl warp``) each row also says how many CUDA graphs Warp
+(``Panda.raw_physics_step``: ``mjx.step`` x substeps, the arm held up by its bias forces; the kitchen's
+``Kitchen.raw_physics_step``: ``mjx.step`` x substeps at the current controls): the ceiling their env step
+can approach. On MuJoCo Warp (``--impl warp``) each row also says how many CUDA graphs Warp
 captured per warm call (``warp_graphs_per_call``): 0 where every call replays a graph captured before.
 """
 
@@ -58,9 +60,21 @@ def robot_action(env, state, key):
     return jnp.concatenate([eef + jax.random.uniform(pos_key, (3,), minval=-0.05, maxval=0.05), down, grip])
 
 
+def kitchen_action(env, state, key):
+    """Random joint targets within 0.1 rad (arm) and 1 cm (fingers) of where the robot's joints are."""
+    qpos = state.physics.data.qpos[: env.action_size]
+    reach = jnp.concatenate([jnp.full(7, 0.1), jnp.full(env.action_size - 7, 0.01)])
+    return qpos + jax.random.uniform(key, qpos.shape, minval=-reach, maxval=reach)
+
+
 # env steps per jitted call (a lax.scan), and how to draw actions that keep the env busy
-BENCH = {"maze": {"steps": 100, "action": maze_action}, **{task: {"steps": 10, "action": robot_action}
-                                                           for task in ("lift", "can", "square")}}
+BENCH = {"maze": {"steps": 100, "action": maze_action}, "kitchen": {"steps": 10, "action": kitchen_action},
+         **{task: {"steps": 10, "action": robot_action} for task in ("lift", "can", "square")}}
+
+
+def raw_physics(env) -> Callable | None:
+    """The physics under a robot task's env step (the Panda tasks' robot's, the kitchen's own); None for the maze."""
+    return getattr(getattr(env, "robot", env), "raw_physics_step", None)
 
 
 def warp_graphs() -> tuple[int, bool] | None:
@@ -79,7 +93,8 @@ def warp_graphs() -> tuple[int, bool] | None:
 
 
 def on_warp(env) -> bool:
-    return hasattr(env, "robot") and env.robot.backend.impl == "warp"
+    backend = getattr(getattr(env, "robot", env), "backend", None)
+    return backend is not None and backend.impl == "warp"
 
 
 def timed(fn, *args, repeats: int, warp: bool = False):
@@ -122,8 +137,9 @@ def env_steps_per_second(env, num_envs: int, steps: int, action_fn, repeats: int
 
     compile_s, rate, graphs = scan(lambda s, k: env.step(s, action_fn(env, s, k)))
     row = {"envs": num_envs, "compile_s": compile_s, "steps_per_s": rate, **graphs}
-    if raw and hasattr(env, "robot"):
-        raw_compile, raw_rate, raw_graphs = scan(lambda s, k: s.replace(physics=env.robot.raw_physics_step(s.physics)))
+    raw_step = raw_physics(env)
+    if raw and raw_step is not None:
+        raw_compile, raw_rate, raw_graphs = scan(lambda s, k: s.replace(physics=raw_step(s.physics)))
         row.update(raw_compile_s=raw_compile, raw_steps_per_s=raw_rate, env_over_raw=rate / raw_rate,
                    **{f"raw_{key}": value for key, value in raw_graphs.items()})
     return row
@@ -198,7 +214,7 @@ def parts(name: str, task: experiment.Experiment, skip, denoisers, envs, max_con
           timestep: float | None = None, impl: str = "jax", warp_graph_mode: str | None = None,
           with_parl: bool = False) -> list[tuple[str, Callable[[int], dict], Sequence[int]]]:
     """(row key, measure(size) -> row, sizes) for every part of one task's benchmark, in the order they run."""
-    if BENCH[name]["action"] is robot_action:  # the physics options change robot scenes (the maze has none)
+    if name != "maze":  # the physics options change robot scenes (the maze has none; the kitchen takes impl only)
         task = experiment.with_physics(task, timestep, max_contact_points, impl, max(envs), warp_graph_mode)
     env = task.make_env()
     dataset = synthetic_dataset(env)
@@ -251,8 +267,8 @@ def format_row(key: str, r: dict) -> str:
 
 @dataclasses.dataclass(frozen=True)
 class Args:
-    tasks: tuple[Literal["maze", "lift", "can", "square"], ...] = ("maze", "lift", "can", "square")
-    """the tasks to measure"""
+    tasks: tuple[Literal["maze", "lift", "can", "square", "kitchen"], ...] = ("maze", "lift", "can", "square")
+    """the tasks to measure (the kitchen on request: its 40 substeps a control step make it the slowest)"""
     envs: tuple[int, ...] = (1024, 4096, 16384)
     """env counts"""
     denoisers: tuple[Literal["mlp", "unet"], ...] = ("mlp", "unet")

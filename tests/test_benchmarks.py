@@ -48,6 +48,21 @@ def test_physics_options_reach_the_benchmarked_scene():
     assert not hasattr(measure.args[0], "robot") and measure.keywords["raw"]
 
 
+def test_the_kitchen_is_benchmarked_with_its_own_actions_and_raw_physics():
+    """--tasks kitchen: its env step driven by joint targets near the robot's joints, beside its raw physics."""
+    import jax
+
+    from sajax import experiment
+
+    (key, measure, sizes), = bench.parts("kitchen", experiment.load("kitchen"), ["dppo", "pretrain"], ["mlp"], [8])
+    env = measure.args[0]
+    assert key == "env" and sizes == [8] and measure.keywords["raw"] and measure.keywords["action_fn"] is bench.kitchen_action
+    assert bench.raw_physics(env) == env.raw_physics_step and not bench.on_warp(env)
+    state = jax.eval_shape(env.reset, jax.random.key(0))
+    action = jax.eval_shape(lambda s, k: bench.kitchen_action(env, s, k), state, jax.random.key(1))
+    assert action.shape == (env.action_size,)
+
+
 def test_impl_option_reaches_the_benchmarked_scene():
     """--impl warp builds each robot task's env on MuJoCo Warp, with contact slots for the largest env count."""
     from sajax import experiment

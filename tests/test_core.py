@@ -269,10 +269,11 @@ def test_loss_metrics_keys_and_value_loss():
 
 @pytest.mark.parametrize("channels,horizon", [((40, 80), 4), ((40, 80), 16), ((64, 128), 16)])
 def test_unet_shapes(channels, horizon):
+    # shapes only: traced, not run (run eagerly, op by op, each U-Net took ~20 s of the suite on the 2-core CPU)
     net = networks.ConditionalUnet1D(action_dim=7, channels=channels)
     x, t, obs = jnp.zeros((3, horizon, 7)), jnp.zeros((3,), jnp.int32), jnp.zeros((3, 23))
-    params = net.init(jax.random.key(0), x, t, obs)
-    assert net.apply(params, x, t, obs).shape == (3, horizon, 7)
+    params = jax.eval_shape(net.init, jax.random.key(0), x, t, obs)
+    assert jax.eval_shape(net.apply, params, x, t, obs).shape == (3, horizon, 7)
 
 
 def test_mlp_obs_encoder_feeds_the_obs_through_its_widths():
