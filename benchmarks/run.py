@@ -72,9 +72,14 @@ BENCH = {"maze": {"steps": 100, "action": maze_action}, "kitchen": {"steps": 10,
          **{task: {"steps": 10, "action": robot_action} for task in ("lift", "can", "square")}}
 
 
+def physics_owner(env):
+    """What steps a task's physics: the Panda tasks' robot, the kitchen itself (the maze: itself, with none)."""
+    return getattr(env, "robot", env)
+
+
 def raw_physics(env) -> Callable | None:
     """The physics under a robot task's env step (the Panda tasks' robot's, the kitchen's own); None for the maze."""
-    return getattr(getattr(env, "robot", env), "raw_physics_step", None)
+    return getattr(physics_owner(env), "raw_physics_step", None)
 
 
 def warp_graphs() -> tuple[int, bool] | None:
@@ -93,7 +98,7 @@ def warp_graphs() -> tuple[int, bool] | None:
 
 
 def on_warp(env) -> bool:
-    backend = getattr(getattr(env, "robot", env), "backend", None)
+    backend = getattr(physics_owner(env), "backend", None)
     return backend is not None and backend.impl == "warp"
 
 

@@ -134,8 +134,8 @@ def subtask_times_table(results: dict) -> list[str]:
     if not all("time_to_subtasks" in p for points in finals.values() for p in points):
         return []
     per_k = {m: np.asarray([p["time_to_subtasks"] for p in points], np.float64) for m, points in finals.items()}
-    reached = [k for k in range(next(iter(per_k.values())).shape[1]) if any((~np.isnan(t[:, k])).any() for t in per_k.values())]
-    if not reached:
+    reached = np.flatnonzero(~np.isnan(np.concatenate(list(per_k.values()))).all(axis=0))  # counts some seed got to
+    if not len(reached):
         return []
     return ["", "Final policies: env steps into an episode at which it completed its k-th subtask (episodes that did):", "",
             "| method | " + " | ".join(f"k = {k + 1}" for k in reached) + " |", "|---|" + "---|" * len(reached),
