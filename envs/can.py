@@ -45,8 +45,9 @@ class CanConfig:
     time_limit: int = 400
     # the demonstrator's DART noise (square.SquareConfig's): targets executed displaced by a smooth noise of
     # these stds (m, rad), the plan's recorded; between these pairs of demo_plan's waypoints (0 the start, 2 the
-    # hand at its grasp, 4 the can lifted, 5 over the goal); (0, 0) plays the plan as is
-    demo_noise: tuple[float, float] = (0.0, 0.0)
+    # hand at its grasp, 4 the can lifted, 5 over the goal); (0, 0) plays the plan as is. With the obs encoder,
+    # No-Accel's pre-trained success 0.929 -> 0.955 (4 seeds x 400 rollouts, docs/RESULTS.md)
+    demo_noise: tuple[float, float] = (0.01, 0.17)
     demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
 
 

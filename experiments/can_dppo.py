@@ -4,7 +4,8 @@
     python experiments/can_dppo.py --seeds 1 --smoke --out runs/can_smoke   # CPU-sized check
     python experiments/can_dppo.py --denoiser unet                 # the paper's U-Net ([40, 80] channels)
 
-The first run writes 200 scripted demos to runs/demos/can_<fingerprint>.hdf5 (envs/can.py: demo_plan).
+The first run writes 200 scripted demos to runs/demos/can_<fingerprint>.hdf5 (envs/can.py: demo_plan,
+executed with DART noise up to the grasp: CanConfig.demo_noise).
 Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
 """
 
@@ -22,9 +23,11 @@ EXPERIMENT = Experiment(
     make_demos=lambda env, num, seed: can.make_demos(num, seed, cfg=env.cfg)[0],
     obs_keys=panda.OBS_KEYS,
     obs_splits=can.OBS_SPLITS,
-    # The paper's horizons; an MLP denoiser as in DPPO's robomimic configs (--denoiser unet: the paper's U-Net).
-    policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512)),
-    # 100K steps: at 10K the pre-trained policies succeed in 6-27 % of rollouts, at 100K in 84-89 % (docs/RESULTS.md)
+    # The paper's horizons; an MLP denoiser with an obs encoder, as in DPPO's robomimic configs (--denoiser unet:
+    # the paper's U-Net). With the encoder and the demos' DART noise, No-Accel's pre-trained policies succeed in
+    # 0.955 of their rollouts (0.929 without either), SpeedAug's in 0.826 (4 seeds x 400 rollouts; docs/RESULTS.md).
+    policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512),
+                      mlp_obs_dims=(512, 64)),
     pretrain=pretrain.PretrainConfig(steps=100_000, lr=3e-4, lr_final=1e-5),
     # 1024 envs x 6 chunks x 8 actions = 49K env steps per iteration (the paper: 23040 / batch 1440).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=6, minibatch_size=2048, actor_lr=1e-5),

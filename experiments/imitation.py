@@ -81,7 +81,7 @@ class Args:
     of the handle's part outside the ring, 0.0615; 0.054: the handle's centre)"""
     demo_noise: tuple[float, float] | None = None
     """Square and Can: the demonstrator executes its targets displaced by a smooth noise of these stds (m, rad),
-    recording the undisplaced ones (DART; the task config's demo_noise: Square's 0.01 0.17, Can's 0 0: none)"""
+    recording the undisplaced ones (DART; the task config's demo_noise: 0.01 0.17 for both; 0 0: none)"""
     demo_noise_windows: tuple[int, ...] | None = None
     """Square and Can: where that noise runs, as pairs of demo_plan's waypoints (default 0 2: from the start to
     the grasp; 0 2 4 5 adds the carry, from the object lifted to over the goal)"""

@@ -82,11 +82,11 @@ def test_scene_options_change_the_env_and_its_demo_file():
         imitation.chosen_experiment(imitation.Args(task="can", demo_settle=(0.0, 0.0)))
     with pytest.raises(InputError, match="pairs of waypoints"):
         imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4)))
-    can_default, can_dart = (imitation.chosen_experiment(imitation.Args(task="can", **noise)).make_env()
-                             for noise in ({}, {"demo_noise": (0.01, 0.17)}))  # Can's demos: noise-free by default
-    assert can_default.cfg.demo_noise == (0.0, 0.0) and can_dart.cfg.demo_noise == (0.01, 0.17)
+    can_default, can_clean = (imitation.chosen_experiment(imitation.Args(task="can", **noise)).make_env()
+                              for noise in ({}, {"demo_noise": (0.0, 0.0)}))  # Can's demos: DART by default too
+    assert can_default.cfg.demo_noise == (0.01, 0.17) and can_clean.cfg.demo_noise == (0.0, 0.0)
     can_task = experiment.load("can")
-    assert experiment.default_demo_file(can_task, can_dart) != experiment.default_demo_file(can_task, can_default)
+    assert experiment.default_demo_file(can_task, can_clean) != experiment.default_demo_file(can_task, can_default)
     with pytest.raises(InputError, match="for --task square and --task can"):
         imitation.chosen_experiment(imitation.Args(task="lift", demo_noise=(0.01, 0.17)))
     legacy = imitation.chosen_experiment(imitation.Args(legacy_nut=True, grasp_reach=0.054)).make_env()
