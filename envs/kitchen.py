@@ -49,7 +49,7 @@ COMPLETION_DISTANCE = 0.3
 ROBOT_JOINTS = 9  # 7 arm + 2 finger joints, the first qpos / qvel entries and the 9 actuators
 OBS_KEYS = ("robot_qpos", "robot_qvel", "object")  # the demo file's observation keys, in obs order
 OBS_SPLITS = (9, 9, 21)
-DEMONSTRATOR_VERSION = 1
+DEMONSTRATOR_VERSION = 2  # 2: the slide cabinet pushed in straight stages
 # the start of every episode: the robot in front of the counter, every door shut, the kettle on the bottom left burner
 INIT_QPOS = (0.148388, -1.768486, 1.843903, -2.476858, 0.260252, 0.712533, 1.595154, 0.047927, 0.037135,
              -2.66e-04, -5.18e-05, 3.13e-05, -4.51e-05, -3.91e-06, -4.23e-05, 6.28e-05, 4.05e-05, 4.63e-04,
@@ -247,12 +247,16 @@ def _waypoints(points: list[tuple]) -> Waypoints:
                      steps=jnp.stack([jnp.asarray(n, jnp.float32) for _, _, _, n in points]))
 
 
-def _push(site: jax.Array, start: tuple, end: tuple, reach: jax.Array, push: jax.Array) -> Waypoints:
-    """Closed fingers beside a lever or handle, pushed across to ``end`` (offsets from ``site``), backed off."""
+def _push(site: jax.Array, start: tuple, end: tuple, reach: jax.Array, push: jax.Array, stages: int = 1) -> Waypoints:
+    """Closed fingers beside a lever or handle, pushed across to ``end`` (offsets from ``site``) in ``stages``
+    equal straight stages, backed off. The servos follow joint targets, so between two waypoints far apart the
+    hand arcs off the straight line: across the slide cabinet's 30 cm in one stage, 8 cm back and 10 cm up,
+    off the handle, the door left at 0.06 m of the 0.07 it needs."""
     forward = jnp.asarray(HAND_FORWARD)
     start, end = jnp.asarray(start), jnp.asarray(end)
+    pushed = [(site + start + (end - start) * k / stages, forward, SHUT, push / stages) for k in range(1, stages + 1)]
     return _waypoints([(site + start + jnp.array([0.0, -0.06, 0.0]), forward, SHUT, reach),
-                       (site + start, forward, SHUT, 10.0), (site + end, forward, SHUT, push),
+                       (site + start, forward, SHUT, 10.0), *pushed,
                        (site + end + jnp.array([0.0, -0.1, 0.0]), forward, SHUT, 10.0)])
 
 
@@ -308,8 +312,9 @@ def subtask_waypoints(env: "Kitchen", key: jax.Array, data: mjx.Data, pace: jax.
     by_name = {
         "bottom burner": _turn_knob(site("knob2_site"), reach[0], act[0]),
         "top burner": _turn_knob(site("knob4_site"), reach[1], act[1]),
+        # the switch's lever turns far enough (0.39 rad) only along the one stage's arc (in six: 0.16)
         "light switch": _push(light, (0.04, 0.0, 0.0), (-0.07, 0.0, 0.0), reach[2], act[2] / 2.0),
-        "slide cabinet": _push(slide, (-0.05, 0.0, 0.0), (0.25, 0.0, 0.0), reach[3], act[3]),  # done past 0.07 m
+        "slide cabinet": _push(slide, (-0.05, 0.0, 0.0), (0.25, 0.0, 0.0), reach[3], act[3], stages=6),  # done past 0.07 m
         "hinge cabinet": _pull_door(site("hinge_site2"), anchor("right_hinge_cabinet"), 0.0, 1.3, 0.0, reach[4],
                                     act[4] * 1.5),
         "microwave": _pull_door(site("microhandle_site"), anchor("microwave"), door_yaw, -0.6, 0.3, reach[5],

@@ -76,6 +76,21 @@ def test_time_limit_and_config_checks(env, start):
     assert np.asarray(env.subtask_mask).sum(axis=1).tolist() == [len(kitchen.SUBTASKS[k][0]) for k in keys]
 
 
+def test_a_staged_push_walks_the_straight_line_in_equal_steps():
+    """_push(stages=k) puts k waypoints evenly on the line from start to end, splitting the push's duration, so
+    that the joint servos' arc between far waypoints cannot carry the hand off a handle (the slide cabinet's)."""
+    site = jnp.array([0.1, 0.6, 2.6])
+    one, six = (kitchen._push(site, (-0.05, 0.0, 0.0), (0.25, 0.0, 0.0), jnp.float32(30.0), jnp.float32(24.0), stages=k)
+                for k in (1, 6))
+    pushed = np.asarray(six.pos[2:8]) - np.asarray(site)
+    np.testing.assert_allclose(pushed[:, 0], np.linspace(0.0, 0.25, 6), atol=1e-6)
+    np.testing.assert_allclose(pushed[:, 1:], 0.0, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(six.steps[2:8]), 4.0)
+    # the same approach, end and back-off as in one stage, and the same total time
+    np.testing.assert_allclose(np.asarray(six.pos)[[0, 1, 7, 8]], np.asarray(one.pos)[[0, 1, 2, 3]], atol=1e-6)
+    assert float(six.steps.sum()) == pytest.approx(float(one.steps.sum()))
+
+
 @pytest.mark.extended  # the kitchen's physics compiles for about a minute on the CPU: make smoke
 def test_holding_still_keeps_the_kitchen_at_rest(env, start):
     """Holding the start's joints for 20 steps: the arm stays within its servo's sag, the kettle stands on the
