@@ -3,6 +3,7 @@
     python experiments/demo_stats.py --task lift --num 200 --speeds 1 3
     python experiments/demo_stats.py --task square can --num 64 --speeds 1 3 --out runs/demo_stats.json
     python experiments/demo_stats.py --task square --num 64 --speeds 1 1.5 --timestep 0.005   # a physics preset
+    python experiments/demo_stats.py --task can --num 64 --speeds 1 2 --demo-noise 0 0        # without DART noise
     python experiments/demo_stats.py --task kitchen --num 64 --speeds 1 2   # success: four subtasks done
 
 Speed 3 plays the same motions three times faster (the gripper keeps its physical closing time): it shows
@@ -36,8 +37,21 @@ class Args:
     """physics timestep in s (PandaConfig.at_timestep; the Panda tasks only)"""
     max_contact_points: int | None = None
     """MJX's contact cap per condim group"""
+    demo_noise: tuple[float, float] | None = None
+    """Square and Can: the demonstrator's DART noise stds (m, rad) instead of the task config's (0 0: none)"""
     out: str | None = None
     """a JSON file for the rows"""
+
+
+def task_config(task: str, args: Args):
+    """The env config the demonstrator of ``task`` runs in: the experiment's, with ``args``' physics options
+    (the experiments' own --timestep / --max-contact-points) and DART noise."""
+    cfg = experiment.with_physics(experiment.load(task), args.timestep, args.max_contact_points).make_env().cfg
+    if args.demo_noise is not None:
+        if not hasattr(cfg, "demo_noise"):
+            raise InputError(f"--demo-noise is for the tasks whose demonstrator has DART noise (square, can), not {task}")
+        cfg = dataclasses.replace(cfg, demo_noise=tuple(args.demo_noise))
+    return cfg
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -48,8 +62,8 @@ def main(argv: list[str] | None = None) -> None:
     print("|---|---|---|---|---|---|---|---|")
     for task in args.task:
         module = importlib.import_module(f"envs.{task}")
-        try:  # the experiments' own --timestep / --max-contact-points
-            cfg = experiment.with_physics(experiment.load(task), args.timestep, args.max_contact_points).make_env().cfg
+        try:
+            cfg = task_config(task, args)
         except InputError as err:
             raise SystemExit(f"error: {err}") from None
         for speed in args.speeds:
