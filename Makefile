@@ -22,7 +22,7 @@ TEST_WORKERS ?= 2
 PYTEST := $(PY) -m pytest -q tests -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 # Lift's and the kitchen's end-to-end runs (marked extended, with the kitchen's physics tests) go through the pipeline
-# that Square's covers: only make smoke runs them (the kitchen's about an hour on the 2-core CPU).
+# that Square's covers: only make smoke runs them (the kitchen's 46 min on the idle 2-core CPU).
 test: install
 	$(PYTEST) -m "not extended"
 

@@ -138,7 +138,7 @@ def test_demo_plan_reaches_its_waypoints(env, start):
     assert np.median(error) < 0.005 and error.max() < 0.03, np.round(error, 3)  # the microwave's swing: 2.5 cm
 
 
-# make smoke only: about an hour on the 2-core CPU beside another job (2026-12-21), most of it the three evaluations'
+# make smoke only: 46 min on the idle 2-core CPU (2026-12-21), most of it the three evaluations'
 # 4 rollouts x 160 control steps x 40 physics steps and the compiling of the recorder, fine-tuning and evaluation
 @pytest.mark.extended
 def test_kitchen_experiment_smoke(tmp_path, monkeypatch):
