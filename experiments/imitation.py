@@ -117,13 +117,9 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
         if len(ends) % 2:
             raise InputError(f"--demo-noise-windows takes pairs of waypoints, got {len(ends)} numbers")
         scene["demo_noise_windows"] = tuple(zip(ends[::2], ends[1::2], strict=True))
-    if scene:
-        if args.task not in PHASED:
-            raise InputError("--demo-noise and --demo-noise-windows are for --task square and --task can")
-        # the changed config keys the demo file too: these demos are made and kept apart
-        base = task.make_env()
-        task = dataclasses.replace(task, make_env=lambda: type(base)(dataclasses.replace(base.cfg, **scene)))
-    return task
+    if scene and args.task not in PHASED:
+        raise InputError("--demo-noise and --demo-noise-windows are for --task square and --task can")
+    return experiment.with_env_config(task, **scene)  # the changed config keys the demo file too
 
 
 def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:

@@ -95,15 +95,23 @@ def with_physics(experiment: Experiment, timestep: float | None = None, max_cont
     return dataclasses.replace(experiment, make_env=make_env)
 
 
+def with_env_config(experiment: Experiment, **fields: Any) -> Experiment:
+    """``experiment`` whose env is built from its env's config with ``fields`` changed (a new env: the experiment's
+    own is never modified). The changed config keys the demo file too, so its demos are made and kept apart."""
+    if not fields:
+        return experiment
+
+    def make_env() -> Env:
+        env = experiment.make_env()
+        return type(env)(dataclasses.replace(env.cfg, **fields))
+
+    return dataclasses.replace(experiment, make_env=make_env)
+
+
 def smoke_sized(experiment: Experiment) -> Experiment:
     """A CPU-sized copy of ``experiment`` (``--smoke``): what runs is the same code, only smaller."""
-
-    def make_env() -> Env:  # a new env from a changed config: the experiment's own env is never modified
-        env = experiment.make_env()
-        return type(env)(dataclasses.replace(env.cfg, **dict(experiment.smoke_env)))
-
     return dataclasses.replace(
-        experiment, make_env=make_env, num_demos=4,
+        with_env_config(experiment, **dict(experiment.smoke_env)), num_demos=4,
         policy=dataclasses.replace(experiment.policy, denoiser="mlp", mlp_hidden=(32, 32)),
         pretrain=dataclasses.replace(experiment.pretrain, steps=100, steps_per_call=50, batch_size=32),
         dppo=dataclasses.replace(experiment.dppo, num_envs=4, steps_per_iter=2, minibatch_size=32, epochs=1),
