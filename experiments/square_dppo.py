@@ -26,11 +26,12 @@ EXPERIMENT = Experiment(
     obs_splits=square.OBS_SPLITS,
     # The paper's horizons; an MLP denoiser with an obs encoder, as in DPPO's robomimic configs (--denoiser unet:
     # the paper's U-Net). The encoder sharpens the grasp's first decision: with the demos' DART noise and hold over
-    # the peg, No-Accel's pre-trained policies succeed in 0.899 of their rollouts (0.350 without the encoder) and
-    # SpeedAug's in 0.836, 1.6x faster (4 seeds x 400 rollouts; docs/RESULTS.md).
+    # the peg, No-Accel's pre-trained policies succeed in 0.899 of their rollouts after 100K steps (0.350 without
+    # the encoder) and SpeedAug's in 0.836; 300K steps (about 2,300 epochs of the demos' 34K frames) raise them to
+    # 0.960 and 0.918, SpeedAug 1.6x faster (4 seeds x 400 rollouts each; docs/RESULTS.md).
     policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512),
                       mlp_obs_dims=(512, 64), channels=(64, 128)),
-    pretrain=pretrain.PretrainConfig(steps=100_000, lr=3e-4, lr_final=1e-5),
+    pretrain=pretrain.PretrainConfig(steps=300_000, lr=3e-4, lr_final=1e-5),
     # 1024 envs x 8 chunks x 8 actions = 64K env steps per iteration (the paper: 61440 / batch 3840).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=8, minibatch_size=2048, actor_lr=1e-5),
     goals=((0.97, 1.5), (0.97, 2.0), (0.97, 2.5)),
