@@ -46,6 +46,45 @@ class TimeEmbedding(nn.Module):
         return nn.Dense(self.dims[2])(x)
 
 
+def _windows(x: jax.Array, kernel: int, stride: int, pad: tuple[int, int], dilation: int) -> jax.Array:
+    """(B, H, C) -> (B, H', kernel, C): the input windows of a 1-D convolution, ``dilation - 1`` zeros first
+    inserted between input steps (a transposed convolution's upsampling), then ``pad`` zeros at the ends."""
+    if dilation > 1:
+        batch, horizon, channels = x.shape
+        spread = jnp.zeros((batch, horizon, dilation, channels), x.dtype).at[:, :, 0].set(x)
+        x = spread.reshape(batch, horizon * dilation, channels)[:, : (horizon - 1) * dilation + 1]
+    x = jnp.pad(x, ((0, 0), pad, (0, 0)))
+    starts = x.shape[1] - kernel + 1
+    return jnp.stack([x[:, i: i + starts: stride] for i in range(kernel)], axis=2)
+
+
+class Conv1D(nn.Module):
+    """A 1-D convolution on (B, H, C) as one matmul over its stacked input windows, with nn.Conv's parameters
+    (kernel (K, C, F), bias (F,)) and results. Why not nn.Conv: XLA lowers these small convolutions, and above all
+    their gradients inside the pre-training scan and vmapped over seeds (a batched kernel becomes a grouped
+    convolution), to slow convolution kernels; as matmuls a U-Net pre-training step ran 20-35x faster on a
+    2-core CPU (1 / 4 seeds).
+    ``transpose``: nn.ConvTranspose's upsampling by ``stride`` instead (its "SAME" output length H * stride)."""
+
+    features: int
+    kernel: int
+    stride: int = 1
+    transpose: bool = False
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        w = self.param("kernel", nn.initializers.lecun_normal(), (self.kernel, x.shape[-1], self.features))
+        b = self.param("bias", nn.initializers.zeros_init(), (self.features,))
+        if self.transpose:  # lax.conv_transpose's "SAME" padding
+            total = self.kernel + self.stride - 2
+            before = self.kernel - 1 if self.stride > self.kernel - 1 else -(-total // 2)
+            win = _windows(x, self.kernel, 1, (before, total - before), self.stride)
+        else:  # a centred window (one more step after the centre for an even kernel), then every stride-th
+            before = (self.kernel - 1) // 2
+            win = _windows(x, self.kernel, self.stride, (before, self.kernel - 1 - before), 1)
+        return jnp.einsum("bhkc,kcf->bhf", win, w) + b
+
+
 class ConvBlock(nn.Module):
     """Conv1d -> GroupNorm -> Mish on (B, H, C)."""
 
@@ -55,7 +94,7 @@ class ConvBlock(nn.Module):
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
-        x = nn.Conv(self.features, (self.kernel,), padding="SAME")(x)
+        x = Conv1D(self.features, self.kernel)(x)
         return mish(nn.GroupNorm(num_groups=self.groups)(x))
 
 
@@ -72,7 +111,7 @@ class FiLMResidualBlock(nn.Module):
         scale, bias = jnp.split(nn.Dense(2 * self.features)(mish(cond)), 2, axis=-1)
         h = scale[:, None, :] * h + bias[:, None, :]
         h = ConvBlock(self.features, self.kernel, self.groups)(h)
-        skip = x if x.shape[-1] == self.features else nn.Conv(self.features, (1,))(x)
+        skip = x if x.shape[-1] == self.features else Conv1D(self.features, 1)(x)
         return h + skip
 
 
@@ -94,16 +133,16 @@ class ConditionalUnet1D(nn.Module):
             x = block(c)(block(c)(x, cond), cond)
             skips.append(x)
             if level < len(self.channels) - 1:
-                x = nn.Conv(c, (3,), strides=(2,), padding=((1, 1),))(x)
+                x = Conv1D(c, 3, stride=2)(x)
         mid = self.channels[-1]
         x = block(mid)(block(mid)(x, cond), cond)
         for level, c in reversed(list(enumerate(self.channels[:-1]))):
             if x.shape[1] != skips[level].shape[1]:
-                x = nn.ConvTranspose(x.shape[-1], (4,), strides=(2,), padding="SAME")(x)
+                x = Conv1D(x.shape[-1], 4, stride=2, transpose=True)(x)
             x = jnp.concatenate([x, skips[level]], axis=-1)
             x = block(c)(block(c)(x, cond), cond)
         x = ConvBlock(self.channels[0], self.kernel, self.groups)(x)
-        return nn.Conv(self.action_dim, (1,))(x)
+        return Conv1D(self.action_dim, 1)(x)
 
 
 class MLPDenoiser(nn.Module):

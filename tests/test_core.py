@@ -4,6 +4,7 @@ import dataclasses
 import math
 
 import chex
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -274,6 +275,24 @@ def test_unet_shapes(channels, horizon):
     x, t, obs = jnp.zeros((3, horizon, 7)), jnp.zeros((3,), jnp.int32), jnp.zeros((3, 23))
     params = jax.eval_shape(net.init, jax.random.key(0), x, t, obs)
     assert jax.eval_shape(net.apply, params, x, t, obs).shape == (3, horizon, 7)
+
+
+@pytest.mark.parametrize("kernel,stride,transpose,horizon", [(5, 1, False, 16), (1, 1, False, 8), (4, 1, False, 8),
+                                                         (3, 2, False, 16), (3, 2, False, 5), (4, 2, True, 8),
+                                                         (4, 2, True, 3)])
+def test_conv1d_matches_flax_convolutions(kernel, stride, transpose, horizon):
+    """networks.Conv1D (a matmul over stacked windows) gives nn.Conv's / nn.ConvTranspose's results with the same
+    parameters: the U-Net's convs, its stride-2 downsampling (padding 1) and its transposed upsampling."""
+    x = jax.random.normal(jax.random.key(0), (2, horizon, 6))
+    ours = networks.Conv1D(5, kernel, stride=stride, transpose=transpose)
+    params = ours.init(jax.random.key(1), x)
+    if transpose:
+        flax_conv = nn.ConvTranspose(5, (kernel,), strides=(stride,), padding="SAME")
+    else:
+        flax_conv = nn.Conv(5, (kernel,), strides=(stride,), padding="SAME" if stride == 1 else ((1, 1),))
+    expected = flax_conv.apply(params, x)
+    np.testing.assert_allclose(ours.apply(params, x), expected, atol=1e-5)
+    assert jax.tree.map(jnp.shape, flax_conv.init(jax.random.key(1), x)) == jax.tree.map(jnp.shape, params)
 
 
 def test_mlp_obs_encoder_feeds_the_obs_through_its_widths():
