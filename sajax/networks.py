@@ -62,8 +62,8 @@ class Conv1D(nn.Module):
     """A 1-D convolution on (B, H, C) as one matmul over its stacked input windows, with nn.Conv's parameters
     (kernel (K, C, F), bias (F,)) and results. Why not nn.Conv: XLA lowers these small convolutions, and above all
     their gradients inside the pre-training scan and vmapped over seeds (a batched kernel becomes a grouped
-    convolution), to slow convolution kernels; as matmuls a U-Net pre-training step ran 20-35x faster on a
-    2-core CPU (1 / 4 seeds).
+    convolution), to slow convolution kernels; as matmuls the U-Net's pre-training step trains about as fast
+    as its arithmetic allows (docs/PERFORMANCE.md).
     ``transpose``: nn.ConvTranspose's upsampling by ``stride`` instead (its "SAME" output length H * stride)."""
 
     features: int
