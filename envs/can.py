@@ -23,6 +23,7 @@ from envs.panda import PandaConfig, PandaPhysics, PandaTask
 
 OBS_SPLITS = (14, 3, 4, 2)
 CAN_HALF_HEIGHT = 0.04
+DEMO_MAX_STEPS = 220  # a demo's recording length: the slowest demos take about 200 steps
 GRASP_ABOVE_CENTRE = 0.005  # m: where the demonstrator closes the gripper, above the can's centre
 
 
@@ -49,6 +50,12 @@ class CanConfig:
     # No-Accel's pre-trained success 0.929 -> 0.955 (4 seeds x 400 rollouts, docs/RESULTS.md)
     demo_noise: tuple[float, float] = (0.01, 0.17)
     demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
+    # control steps (drawn in this range at speed 1, times the demo's pace) the demonstrator holds the can over
+    # the goal before lowering it (waypoint 6), as Square's demonstrator over the peg; (0, 0): no hold
+    demo_settle: tuple[float, float] = (0.0, 0.0)
+    # m inside the goal quadrant's sides where the demonstrator drops the can: played faster, the hand lags its
+    # target and cuts the carry's corner inward, and a can lowered near bin 2's dividers lands on one
+    demo_drop_margin: float = 0.04
 
 
 def default_config() -> CanConfig:
@@ -103,19 +110,24 @@ def goal_box(env: Can) -> tuple[tuple[float, float], tuple[float, float]]:
 
 
 def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:
-    """Above the can, down, close, lift over the walls, carry to a point of the goal quadrant, lower, open, leave.
+    """Above the can, down, close, lift over the walls, carry to a point of the goal quadrant, hold there
+    (``CanConfig.demo_settle``), lower, open, leave.
 
     About 116 steps at speed 1 (robomimic's proficient-human Can demos). The can is round: the grasp keeps
     the home orientation. Per demo: pace in [0.85, 1.2], segment durations and the drop point drawn.
     """
     keys = jax.random.split(key, 4)
+    pace = scripted.pace(keys[0], speed)
     # approach, descend, close, lift, carry, lower, release, leave
-    durations = scripted.segment_durations(keys[1], scripted.pace(keys[0], speed), low=(20.0, 12.0, 8.0, 14.0, 30.0, 14.0, 7.0, 10.0),
+    durations = scripted.segment_durations(keys[1], pace, low=(20.0, 12.0, 8.0, 14.0, 30.0, 14.0, 7.0, 10.0),
                                            high=(26.0, 16.0, 10.0, 18.0, 38.0, 18.0, 9.0, 12.0),
                                            min_steps=(0, 0, 4, 0, 0, 0, 3, 0))
+    settle = scripted.hold(jax.random.fold_in(key, 1), pace, env.cfg.demo_settle)
+    durations = jnp.concatenate([durations[:5], settle[None], durations[5:]])  # the hold over the goal after the carry
     hover = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
     goal_low, goal_high = jnp.asarray(env.cfg.goal_low), jnp.asarray(env.cfg.goal_high)
-    drop_xy = jax.random.uniform(keys[3], (2,), jnp.float32, goal_low[:2] + 0.04, goal_high[:2] - 0.04)
+    margin = env.cfg.demo_drop_margin
+    drop_xy = jax.random.uniform(keys[3], (2,), jnp.float32, goal_low[:2] + margin, goal_high[:2] - margin)
     home = jnp.asarray(env.robot.home_quat)
     physics = state.physics
     can = env.object_pose(physics)[0]
@@ -126,10 +138,10 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     over_goal = jnp.concatenate([drop_xy, jnp.array([carry_z])])
     dropped = over_goal.at[2].set(env.cfg.floor_height + CAN_HALF_HEIGHT + 0.01)
     left = dropped + jnp.array([0.0, 0.0, 0.08])
-    pos = jnp.stack([env.robot.eef_pos(physics), above, grasp, grasp, lifted, over_goal, dropped, dropped, left])
+    pos = jnp.stack([env.robot.eef_pos(physics), above, grasp, grasp, lifted, over_goal, over_goal, dropped, dropped, left])
     start_quat = scripted.same_hemisphere(env.robot.eef_quat(physics), home)
-    quat = jnp.stack([start_quat] + [home] * 8)
-    grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
+    quat = jnp.stack([start_quat] + [home] * 9)
+    grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
     return scripted.Plan(pos=pos, quat=quat, grip=grip, arrive=scripted.arrivals(durations))
 
 
@@ -147,5 +159,5 @@ def grasp_offset(env: Can, physics: PandaPhysics, target: jax.Array | None = Non
 def make_demos(num_demos: int, seed: int = 0, *, cfg: CanConfig | None = None, speed: float = 1.0,
                progress: bool = True) -> tuple[list[dict], dict]:
     env = Can(cfg)
-    return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=220, speed=speed,
+    return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=DEMO_MAX_STEPS, speed=speed,
                                progress=progress, noise=env.cfg.demo_noise, noise_windows=env.cfg.demo_noise_windows)

@@ -20,6 +20,7 @@ from envs.core import State
 from envs.panda import PandaConfig, PandaPhysics, PandaTask
 
 OBS_SPLITS = (10, 3, 4, 2)
+DEMO_MAX_STEPS = 100  # a demo's recording length: the slowest demos take about 62 steps
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,5 +96,5 @@ def demo_plan(env: Lift, key: jax.Array, state: State, speed: float = 1.0) -> sc
 def make_demos(num_demos: int, seed: int = 0, *, cfg: LiftConfig | None = None, speed: float = 1.0,
                progress: bool = True) -> tuple[list[dict], dict]:
     env = Lift(cfg)
-    return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=100, speed=speed,
+    return scripted.make_demos(env, functools.partial(demo_plan, env), num_demos, seed, max_steps=DEMO_MAX_STEPS, speed=speed,
                                progress=progress)

@@ -67,6 +67,12 @@ def segment_durations(key: jax.Array, pace: jax.Array, low, high, min_steps) -> 
     return jnp.maximum(drawn * pace, jnp.asarray(min_steps, jnp.float32))
 
 
+def hold(key: jax.Array, pace: jax.Array, steps: tuple[float, float]) -> jax.Array:
+    """A pause's duration () in control steps: drawn in ``steps`` (at speed 1), times the demo's ``pace``;
+    (0, 0): none. A demonstrator holds still where the hand must catch up with its target before going on."""
+    return jax.random.uniform(key, (), jnp.float32, *steps) * pace
+
+
 def arrivals(durations: jax.Array) -> jax.Array:
     """Waypoint arrival steps from the durations (W - 1,) of the segments between them."""
     return jnp.concatenate([jnp.zeros((1,), jnp.float32), jnp.cumsum(durations)])
@@ -109,6 +115,11 @@ def noise_weight(arrive: jax.Array, t: jax.Array, windows: tuple[tuple[int, int]
     return weight
 
 
+def reset_key(key: jax.Array) -> jax.Array:
+    """The key ``make_recorder``'s episode ``key`` resets its env with: a replay of the episode starts there."""
+    return jax.random.split(key)[0]
+
+
 def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, noise: tuple[float, float] = (0.0, 0.0),
                   noise_windows: tuple[tuple[int, int], ...] | None = None, act: ActFn | None = None):
     """A jitted ``record(keys (N,), *plan_args (N, ...)) -> (obs (N, T, Do), actions (N, T, A), success (N,),
@@ -128,8 +139,8 @@ def make_recorder(env: Env, plan: PlanFn, max_steps: int, speed: float = 1.0, no
     act = act or (lambda p, t, state: target_at(p, t))
 
     def one(key: jax.Array, *plan_args):
-        reset_key, plan_key = jax.random.split(key)
-        state = env.reset(reset_key)
+        plan_key = jax.random.split(key)[1]
+        state = env.reset(reset_key(key))
         p = plan(plan_key, state, speed, *plan_args)
         noisy = noise != (0.0, 0.0)
         offsets = execution_noise(jax.random.fold_in(plan_key, 1), max_steps, noise) if noisy else None

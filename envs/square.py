@@ -167,7 +167,7 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
     durations = scripted.segment_durations(keys[1], pace, low=(28.0, 18.0, 10.0, 20.0, 38.0, 24.0, 8.0, 6.0),
                                            high=(35.0, 23.0, 12.0, 25.0, 48.0, 30.0, 10.0, 8.0),
                                            min_steps=(0, 0, 4, 0, 0, 0, 3, 0))
-    settle = jax.random.uniform(jax.random.fold_in(key, 1), (), jnp.float32, *env.cfg.demo_settle) * pace
+    settle = scripted.hold(jax.random.fold_in(key, 1), pace, env.cfg.demo_settle)
     durations = jnp.concatenate([durations[:5], settle[None], durations[5:]])  # the hold over the peg after the carry
     hover = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
     home = jnp.asarray(env.robot.home_quat)

@@ -5,6 +5,7 @@ and success by the object's initial yaw, for each (method, seed) lane pre-traine
     python experiments/imitation.py --task square --obs-history 2 --out runs/imitation/square_hist2.json
     python experiments/imitation.py --task can --eval-at 50000 100000 --out runs/imitation/can.json
     python experiments/imitation.py --task square --demo-settle 0 0 --out runs/imitation/square_unheld.json
+    python experiments/imitation.py --task can --demo-drop-margin 0.07 --demo-settle 9 12 --out runs/imitation/can_held.json
 
 One variant per call: the options below change the policy's input (``--obs-history``, ``--obs-normaliser``),
 its network (``--denoiser``, ``--obs-encoder``, ``--policy``) or its training (``--pretrain-steps``, ``--lr``), the rest is the experiment
@@ -86,8 +87,10 @@ class Args:
     """Square and Can: where that noise runs, as pairs of demo_plan's waypoints (default 0 2: from the start to
     the grasp; 0 2 4 5 adds the carry, from the object lifted to over the goal)"""
     demo_settle: tuple[float, float] | None = None
-    """Square only: the demonstrator holds the nut over the peg for this many steps (drawn, at speed 1) before
-    lowering it (SquareConfig.demo_settle; default 9 12; 0 0: no hold)"""
+    """Square and Can: the demonstrator holds the object over the goal for this many steps (drawn, at speed 1)
+    before lowering it (SquareConfig / CanConfig.demo_settle; Square's default 9 12, Can's 0 0: no hold)"""
+    demo_drop_margin: float | None = None
+    """Can only: how far inside the goal quadrant's sides the demonstrator drops the can (m; default 0.04)"""
     demos: int | None = None
     """demos to generate when the demo file is missing (the experiment's if unset)"""
     demo_file: str | None = None
@@ -106,10 +109,15 @@ LEGACY_NUT = dict(nut_material=(("density", "1000"),), drop_height=0.02)
 def chosen_experiment(args: Args) -> experiment.Experiment:
     task = experiment.load(args.task)
     scene = {**(LEGACY_NUT if args.legacy_nut else {}),
-             **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach}),
-             **({} if args.demo_settle is None else {"demo_settle": tuple(args.demo_settle)})}
+             **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach})}
     if scene and args.task != "square":
-        raise InputError("--legacy-nut, --grasp-reach and --demo-settle are for --task square")
+        raise InputError("--legacy-nut and --grasp-reach are for --task square")
+    if args.demo_drop_margin is not None:
+        if args.task != "can":
+            raise InputError("--demo-drop-margin is for --task can")
+        scene["demo_drop_margin"] = args.demo_drop_margin
+    if args.demo_settle is not None:
+        scene["demo_settle"] = tuple(args.demo_settle)
     if args.demo_noise is not None:
         scene["demo_noise"] = tuple(args.demo_noise)
     if args.demo_noise_windows is not None:
@@ -118,7 +126,7 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
             raise InputError(f"--demo-noise-windows takes pairs of waypoints, got {len(ends)} numbers")
         scene["demo_noise_windows"] = tuple(zip(ends[::2], ends[1::2], strict=True))
     if scene and args.task not in PHASED:
-        raise InputError("--demo-noise and --demo-noise-windows are for --task square and --task can")
+        raise InputError("--demo-noise, --demo-noise-windows and --demo-settle are for --task square and --task can")
     return experiment.with_env_config(task, **scene)  # the changed config keys the demo file too
 
 

@@ -1,5 +1,6 @@
 """The Can (pick and place) port and its scripted demonstrator (CPU-sized)."""
 
+import dataclasses
 import functools
 
 import jax
@@ -54,9 +55,27 @@ def test_success_is_the_goal_quadrant_with_the_gripper_away(env, states):
 
 
 def test_scripted_demos_succeed(env):
-    demos, stats = scripted.make_demos(env, functools.partial(can.demo_plan, env), 6, seed=0, max_steps=220, batch=6,
+    demos, stats = scripted.make_demos(env, functools.partial(can.demo_plan, env), 6, seed=0, max_steps=can.DEMO_MAX_STEPS, batch=6,
                                        progress=False)
     assert stats["success_rate"] >= 0.8, stats
     assert 90 <= stats["mean_length"] <= 150, stats  # robomimic's proficient-human Can demos: ~116 steps
     for demo in demos:
         assert np.abs(np.diff(demo["actions"][:, :6], axis=0)).max() < 0.3
+
+
+def test_demonstrator_hold_and_drop_margin(env, states):
+    """CanConfig.demo_settle holds the hand still over the goal before it lowers the can, and nothing else
+    moves; demo_drop_margin keeps the drop point that far inside the goal quadrant."""
+    state = jax.tree.map(lambda x: x[0], states)
+    key = jax.random.PRNGKey(3)
+    held = can.Can(dataclasses.replace(env.cfg, demo_settle=(10.0, 10.0), demo_drop_margin=0.07))
+    plan, plan_held = can.demo_plan(env, key, state), can.demo_plan(held, key, state)
+    hold = float(plan_held.arrive[6] - plan_held.arrive[5])
+    assert 8.0 <= hold <= 12.0 and float(plan.arrive[6] - plan.arrive[5]) == 0.0  # 10 steps times the pace
+    steps = np.arange(0.0, float(plan.arrive[-1]) + 5.0, 0.5, dtype=np.float32)
+    target = np.stack([np.asarray(scripted.target_at(plan, t)) for t in steps])
+    target_held = np.stack([np.asarray(scripted.target_at(plan_held, t + (t > plan.arrive[5]) * hold)) for t in steps])
+    np.testing.assert_allclose(target_held[:, 2:], target[:, 2:], atol=1e-5)  # the same motion, paused; z, turn, grip
+    drop = np.asarray(plan_held.pos[7, :2])
+    low, high = np.asarray(env.cfg.goal_low[:2]), np.asarray(env.cfg.goal_high[:2])
+    assert (drop >= low + 0.07 - 1e-6).all() and (drop <= high - 0.07 + 1e-6).all()

@@ -61,8 +61,9 @@ def test_rollouts_are_saved_and_drawn_beside_the_json(tmp_path):
 
 
 def test_scene_options_change_the_env_and_its_demo_file():
-    """--legacy-nut, --grasp-reach, --demo-settle, --demo-noise and --demo-noise-windows build Square (the last two
-    also Can) from a changed config, whose demos go to a file of their own; they are refused for another task."""
+    """--legacy-nut, --grasp-reach, --demo-settle, --demo-noise and --demo-noise-windows build Square (the last three
+    also Can, with --demo-drop-margin) from a changed config, whose demos go to a file of their own; they are
+    refused for another task."""
     default = imitation.chosen_experiment(imitation.Args())
     centre = imitation.chosen_experiment(imitation.Args(grasp_reach=0.054))
     env, centre_env = default.make_env(), centre.make_env()
@@ -78,8 +79,10 @@ def test_scene_options_change_the_env_and_its_demo_file():
     unheld = imitation.chosen_experiment(imitation.Args(demo_settle=(0.0, 0.0)))
     assert unheld.make_env().cfg.demo_settle == (0.0, 0.0) and env.cfg.demo_settle == (9.0, 12.0)
     assert experiment.default_demo_file(unheld, unheld.make_env()) != experiment.default_demo_file(default, env)
-    with pytest.raises(InputError, match="for --task square"):
-        imitation.chosen_experiment(imitation.Args(task="can", demo_settle=(0.0, 0.0)))
+    held = imitation.chosen_experiment(imitation.Args(task="can", demo_settle=(9.0, 12.0), demo_drop_margin=0.07))
+    assert held.make_env().cfg.demo_settle == (9.0, 12.0) and held.make_env().cfg.demo_drop_margin == 0.07
+    with pytest.raises(InputError, match="for --task can"):
+        imitation.chosen_experiment(imitation.Args(demo_drop_margin=0.07))
     with pytest.raises(InputError, match="pairs of waypoints"):
         imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4)))
     can_default, can_clean = (imitation.chosen_experiment(imitation.Args(task="can", **noise)).make_env()
