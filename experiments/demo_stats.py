@@ -5,24 +5,36 @@
     python experiments/demo_stats.py --task square --num 64 --speeds 1 1.5 --timestep 0.005   # a physics preset
     python experiments/demo_stats.py --task can --num 64 --speeds 1 2 --demo-noise 0 0        # without DART noise
     python experiments/demo_stats.py --task kitchen --num 64 --speeds 1 2   # success: four subtasks done
+    python experiments/demo_stats.py --task can --num 64 --speeds 1 --accel 1 2 3   # SpeedAug's training tempos
+    python experiments/demo_stats.py --task can --num 64 --speeds 1 --accel 2 3 --demo-drop-margin 0.07
 
 Speed 3 plays the same motions three times faster (the gripper keeps its physical closing time): it shows
-that the demos are slow on purpose and a x3 speed-up is physically possible.
+that the demos are slow on purpose and a x3 speed-up is physically possible. ``--accel`` instead downsamples
+each recorded demo by a tempo (``tempo.accel`` over the whole demo, what SpeedAug trains on chunk by chunk:
+the gripper's closing shrinks too) and plays it open loop from the demo's own start: how many of the motions
+a SpeedAug policy is shown at that tempo this physics can carry out.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import time
 from typing import Literal
 
+import jax
+import jax.numpy as jnp
+import numpy as np
 import tyro
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
-from sajax import experiment, platform
+from envs import scripted
+from sajax import experiment, platform, tempo
 from sajax.errors import InputError
 from sajax.io import write_json
+
+REPLAYABLE = ("lift", "can", "square")  # Panda plans of absolute poses: their recorded actions replay open loop
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,25 +45,72 @@ class Args:
     """demos per task and speed"""
     speeds: tuple[float, ...] = (1.0, 3.0)
     """speeds to play the demos at (1: the demo pace)"""
+    accel: tuple[float, ...] = ()
+    """tempos to replay the recorded demos at, downsampled (lift, can, square)"""
     timestep: float | None = None
     """physics timestep in s (PandaConfig.at_timestep; the Panda tasks only)"""
     max_contact_points: int | None = None
     """MJX's contact cap per condim group"""
     demo_noise: tuple[float, float] | None = None
     """Square and Can: the demonstrator's DART noise stds (m, rad) instead of the task config's (0 0: none)"""
+    demo_settle: tuple[float, float] | None = None
+    """Square and Can: the demonstrator's hold over the goal before lowering, steps at speed 1 (0 0: none)"""
+    demo_drop_margin: float | None = None
+    """Can: how far inside the goal quadrant's sides the demonstrator drops the can (m)"""
     out: str | None = None
     """a JSON file for the rows"""
 
 
 def task_config(task: str, args: Args):
     """The env config the demonstrator of ``task`` runs in: the experiment's, with ``args``' physics options
-    (the experiments' own --timestep / --max-contact-points) and DART noise."""
+    (the experiments' own --timestep / --max-contact-points) and demonstrator options (DART noise, hold, drop margin)."""
     cfg = experiment.with_physics(experiment.load(task), args.timestep, args.max_contact_points).make_env().cfg
-    if args.demo_noise is not None:
-        if not hasattr(cfg, "demo_noise"):
-            raise InputError(f"--demo-noise is for the tasks whose demonstrator has DART noise (square, can), not {task}")
-        cfg = dataclasses.replace(cfg, demo_noise=tuple(args.demo_noise))
+    demonstrator = {"demo_noise": args.demo_noise, "demo_settle": args.demo_settle,
+                    "demo_drop_margin": args.demo_drop_margin}
+    for field, value in demonstrator.items():
+        if value is None:
+            continue
+        if not hasattr(cfg, field):
+            raise InputError(f"--{field.replace('_', '-')} is not an option of {task}'s demonstrator")
+        cfg = dataclasses.replace(cfg, **{field: tuple(value) if isinstance(value, tuple) else value})
     return cfg
+
+
+def make_replay(env, steps: int):
+    """A jitted ``replay(keys (N,), actions (N, T, A), v) -> success (N,)``: each episode's recorded actions
+    downsampled by tempo ``v`` and played open loop from the reset ``scripted.make_recorder`` gave it."""
+
+    def one(key, actions, v):
+        def tick(carry, action):
+            state, done = carry
+            stepped = env.step(state, action)
+            return (jax.tree.map(lambda a, b: jnp.where(done, a, b), state, stepped), done | stepped.done), None
+
+        start = (env.reset(scripted.reset_key(key)), jnp.bool_(False))
+        (_, done), _ = jax.lax.scan(tick, start, tempo.accel(actions, v, steps))
+        return done
+
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
+
+
+def accelerated_replays(task: str, env, num: int, tempos: tuple[float, ...]) -> list[dict]:
+    """Success of the demonstrator's ``num`` episodes, the successful ones replayed at each tempo."""
+    module = importlib.import_module(f"envs.{task}")
+    cfg = env.cfg
+    record = scripted.make_recorder(env, functools.partial(module.demo_plan, env), module.DEMO_MAX_STEPS, 1.0,
+                                    cfg.demo_noise if hasattr(cfg, "demo_noise") else (0.0, 0.0),
+                                    getattr(cfg, "demo_noise_windows", None))
+    keys = jax.random.split(jax.random.PRNGKey(0), num)
+    _, actions, recorded, _ = record(keys)
+    kept = np.flatnonzero(np.asarray(recorded))
+    replay = make_replay(env, module.DEMO_MAX_STEPS)
+    rows = []
+    for v in tempos:
+        start = time.perf_counter()
+        success = np.asarray(replay(keys[kept], actions[kept], jnp.float32(v)))
+        rows.append({"task": task, "accel": v, "demos": len(kept), "success_rate": float(success.mean()),
+                     "seconds": time.perf_counter() - start})
+    return rows
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -79,6 +138,16 @@ def main(argv: list[str] | None = None) -> None:
             rows.append(row)
             print(f"| {task} | {speed:g} | {row['tried']} | {row['success_rate']:.3f} | {row['mean_length']:.1f} | "
                   f"{row['min_length']} | {row['max_length']} | {row['seconds']:.0f} |", flush=True)
+    if args.accel:
+        if bad := [task for task in args.task if task not in REPLAYABLE]:
+            raise SystemExit(f"error: --accel replays {', '.join(REPLAYABLE)}; not {', '.join(bad)}")
+        print("\n| task | tempo | demos replayed | success rate | seconds |\n|---|---|---|---|---|")
+        for task in args.task:
+            env = type(experiment.load(task).make_env())(task_config(task, args))
+            for row in accelerated_replays(task, env, args.num, args.accel):
+                rows.append(row)
+                print(f"| {task} | {row['accel']:g} | {row['demos']} | {row['success_rate']:.3f} | {row['seconds']:.0f} |",
+                      flush=True)
     if args.out:
         write_json(args.out, rows)
 

@@ -11,7 +11,8 @@ os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_llvm_disable
 import jax.numpy as jnp  # noqa: E402
 
 import sajax  # noqa: F401, E402  (the CPU XLA flag, before anything starts JAX)
-from envs import maze  # noqa: E402
+from envs import maze, rotations, scripted  # noqa: E402
+from envs.core import State  # noqa: E402
 from sajax import platform  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -57,3 +58,25 @@ def success_with_object_at(env, states):
         return jax.vmap(one)(states.physics)
 
     return success
+
+
+class EchoEnv:
+    """A stand-in env whose observation is the action it last executed: what make_recorder executes, made visible."""
+
+    observation_size, action_size, time_limit = 7, 7, 50
+
+    def reset(self, key):
+        zero = jnp.float32(0.0)
+        return State(physics=None, obs=jnp.zeros(7), reward=zero, done=jnp.bool_(False), truncated=jnp.bool_(False),
+                     steps=jnp.int32(0), key=key, metrics={})
+
+    def step(self, state, action):
+        return state.replace(obs=action, steps=state.steps + 1)
+
+
+def echo_plan(key, state, speed):
+    """From home, 0.1 m along x and a 60 deg turn about z over 20 steps."""
+    home = jnp.asarray([0.0, 1.0, 0.0, 0.0])  # pointing down
+    turned = rotations.quat_mul(rotations.yaw_quat(jnp.pi / 3), home)
+    return scripted.Plan(pos=jnp.asarray([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0]]), quat=jnp.stack([home, turned]),
+                         grip=jnp.asarray([-1.0, -1.0]), arrive=jnp.asarray([0.0, 20.0]))

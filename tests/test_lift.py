@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import EchoEnv, echo_plan
 
 import sajax  # noqa: F401
 from envs import lift, panda, rotations, scripted
@@ -154,30 +155,6 @@ def test_lift_experiment_runs_end_to_end(tmp_path, monkeypatch):
         assert curve[-1]["env_steps"] == 2 * 4 * 2 * 8  # iterations x envs x chunks x executed actions
         assert 0.0 <= curve[-1]["success_rate"] <= 1.0
     assert results["runs"]["speedaug"][0]["final"]["diverged_chunks"] == 0
-
-
-class EchoEnv:
-    """A stand-in env whose observation is the action it last executed: what make_recorder executes, made visible."""
-
-    observation_size, action_size, time_limit = 7, 7, 50
-
-    def reset(self, key):
-        from envs.core import State
-
-        zero = jnp.float32(0.0)
-        return State(physics=None, obs=jnp.zeros(7), reward=zero, done=jnp.bool_(False), truncated=jnp.bool_(False),
-                     steps=jnp.int32(0), key=key, metrics={})
-
-    def step(self, state, action):
-        return state.replace(obs=action, steps=state.steps + 1)
-
-
-def echo_plan(key, state, speed):
-    """From home, 0.1 m along x and a 60 deg turn about z over 20 steps."""
-    home = jnp.asarray([0.0, 1.0, 0.0, 0.0])  # pointing down
-    turned = rotations.quat_mul(rotations.yaw_quat(jnp.pi / 3), home)
-    return scripted.Plan(pos=jnp.asarray([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0]]), quat=jnp.stack([home, turned]),
-                         grip=jnp.asarray([-1.0, -1.0]), arrive=jnp.asarray([0.0, 20.0]))
 
 
 def test_execution_noise_displaces_what_runs_not_what_is_recorded():
