@@ -56,6 +56,10 @@ class CanConfig:
     # m inside the goal quadrant's sides where the demonstrator drops the can: played faster, the hand lags its
     # target and cuts the carry's corner inward, and a can lowered near bin 2's dividers lands on one
     demo_drop_margin: float = 0.04
+    # control steps (drawn in this range at speed 1, times the demo's pace) the demonstrator takes to close the
+    # gripper on the can before lifting it; the gripper needs about 4, and a tempo-3 chunk of the demos
+    # compresses 8-10 to 3
+    demo_close: tuple[float, float] = (8.0, 10.0)
 
 
 def default_config() -> CanConfig:
@@ -119,8 +123,9 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     keys = jax.random.split(key, 4)
     pace = scripted.pace(keys[0], speed)
     # approach, descend, close, lift, carry, lower, release, leave
-    durations = scripted.segment_durations(keys[1], pace, low=(20.0, 12.0, 8.0, 14.0, 30.0, 14.0, 7.0, 10.0),
-                                           high=(26.0, 16.0, 10.0, 18.0, 38.0, 18.0, 9.0, 12.0),
+    close_low, close_high = env.cfg.demo_close
+    durations = scripted.segment_durations(keys[1], pace, low=(20.0, 12.0, close_low, 14.0, 30.0, 14.0, 7.0, 10.0),
+                                           high=(26.0, 16.0, close_high, 18.0, 38.0, 18.0, 9.0, 12.0),
                                            min_steps=(0, 0, 4, 0, 0, 0, 3, 0))
     settle = scripted.hold(jax.random.fold_in(key, 1), pace, env.cfg.demo_settle)
     durations = jnp.concatenate([durations[:5], settle[None], durations[5:]])  # the hold over the goal after the carry

@@ -57,16 +57,18 @@ class Args:
     """Square and Can: the demonstrator's hold over the goal before lowering, steps at speed 1 (0 0: none)"""
     demo_drop_margin: float | None = None
     """Can: how far inside the goal quadrant's sides the demonstrator drops the can (m)"""
+    demo_close: tuple[float, float] | None = None
+    """Can: the steps the demonstrator takes to close the gripper on the can, at speed 1 (default 8 10)"""
     out: str | None = None
     """a JSON file for the rows"""
 
 
 def task_config(task: str, args: Args):
     """The env config the demonstrator of ``task`` runs in: the experiment's, with ``args``' physics options
-    (the experiments' own --timestep / --max-contact-points) and demonstrator options (DART noise, hold, drop margin)."""
+    (the experiments' own --timestep / --max-contact-points) and demonstrator options (DART noise, holds, drop margin)."""
     cfg = experiment.with_physics(experiment.load(task), args.timestep, args.max_contact_points).make_env().cfg
     demonstrator = {"demo_noise": args.demo_noise, "demo_settle": args.demo_settle,
-                    "demo_drop_margin": args.demo_drop_margin}
+                    "demo_drop_margin": args.demo_drop_margin, "demo_close": args.demo_close}
     for field, value in demonstrator.items():
         if value is None:
             continue

@@ -91,6 +91,8 @@ class Args:
     before lowering it (SquareConfig / CanConfig.demo_settle; Square's default 9 12, Can's 0 0: no hold)"""
     demo_drop_margin: float | None = None
     """Can only: how far inside the goal quadrant's sides the demonstrator drops the can (m; default 0.04)"""
+    demo_close: tuple[float, float] | None = None
+    """Can only: the steps the demonstrator takes to close the gripper on the can, at speed 1 (default 8 10)"""
     demos: int | None = None
     """demos to generate when the demo file is missing (the experiment's if unset)"""
     demo_file: str | None = None
@@ -112,10 +114,11 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
              **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach})}
     if scene and args.task != "square":
         raise InputError("--legacy-nut and --grasp-reach are for --task square")
-    if args.demo_drop_margin is not None:
-        if args.task != "can":
-            raise InputError("--demo-drop-margin is for --task can")
-        scene["demo_drop_margin"] = args.demo_drop_margin
+    can_only = {"demo_drop_margin": args.demo_drop_margin,
+                "demo_close": None if args.demo_close is None else tuple(args.demo_close)}
+    if any(value is not None for value in can_only.values()) and args.task != "can":
+        raise InputError("--demo-drop-margin and --demo-close are for --task can")
+    scene.update({field: value for field, value in can_only.items() if value is not None})
     if args.demo_settle is not None:
         scene["demo_settle"] = tuple(args.demo_settle)
     if args.demo_noise is not None:

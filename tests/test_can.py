@@ -63,9 +63,10 @@ def test_scripted_demos_succeed(env):
         assert np.abs(np.diff(demo["actions"][:, :6], axis=0)).max() < 0.3
 
 
-def test_demonstrator_hold_and_drop_margin(env, states):
+def test_demonstrator_hold_close_and_drop_margin(env, states):
     """CanConfig.demo_settle holds the hand still over the goal before it lowers the can, and nothing else
-    moves; demo_drop_margin keeps the drop point that far inside the goal quadrant."""
+    moves; demo_close sets how long the gripper closes; demo_drop_margin keeps the drop point that far inside
+    the goal quadrant."""
     state = jax.tree.map(lambda x: x[0], states)
     key = jax.random.PRNGKey(3)
     held = can.Can(dataclasses.replace(env.cfg, demo_settle=(10.0, 10.0), demo_drop_margin=0.07))
@@ -76,6 +77,9 @@ def test_demonstrator_hold_and_drop_margin(env, states):
     target = np.stack([np.asarray(scripted.target_at(plan, t)) for t in steps])
     target_held = np.stack([np.asarray(scripted.target_at(plan_held, t + (t > plan.arrive[5]) * hold)) for t in steps])
     np.testing.assert_allclose(target_held[:, 2:], target[:, 2:], atol=1e-5)  # the same motion, paused; z, turn, grip
+    slow = can.demo_plan(can.Can(dataclasses.replace(env.cfg, demo_close=(20.0, 20.0))), key, state)
+    closing = float(slow.arrive[3] - slow.arrive[2])
+    assert 17.0 <= closing <= 24.0 and closing > float(plan.arrive[3] - plan.arrive[2])  # 20 steps times the pace
     drop = np.asarray(plan_held.pos[7, :2])
     low, high = np.asarray(env.cfg.goal_low[:2]), np.asarray(env.cfg.goal_high[:2])
     assert (drop >= low + 0.07 - 1e-6).all() and (drop <= high - 0.07 + 1e-6).all()

@@ -79,10 +79,12 @@ def test_scene_options_change_the_env_and_its_demo_file():
     unheld = imitation.chosen_experiment(imitation.Args(demo_settle=(0.0, 0.0)))
     assert unheld.make_env().cfg.demo_settle == (0.0, 0.0) and env.cfg.demo_settle == (9.0, 12.0)
     assert experiment.default_demo_file(unheld, unheld.make_env()) != experiment.default_demo_file(default, env)
-    held = imitation.chosen_experiment(imitation.Args(task="can", demo_settle=(9.0, 12.0), demo_drop_margin=0.07))
-    assert held.make_env().cfg.demo_settle == (9.0, 12.0) and held.make_env().cfg.demo_drop_margin == 0.07
-    with pytest.raises(InputError, match="for --task can"):
-        imitation.chosen_experiment(imitation.Args(demo_drop_margin=0.07))
+    held = imitation.chosen_experiment(imitation.Args(task="can", demo_settle=(9.0, 12.0), demo_drop_margin=0.07,
+                                                      demo_close=(14.0, 16.0))).make_env().cfg
+    assert held.demo_settle == (9.0, 12.0) and held.demo_drop_margin == 0.07 and held.demo_close == (14.0, 16.0)
+    for can_only in ({"demo_drop_margin": 0.07}, {"demo_close": (14.0, 16.0)}):
+        with pytest.raises(InputError, match="for --task can"):
+            imitation.chosen_experiment(imitation.Args(**can_only))
     with pytest.raises(InputError, match="pairs of waypoints"):
         imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4)))
     can_default, can_clean = (imitation.chosen_experiment(imitation.Args(task="can", **noise)).make_env()
