@@ -29,7 +29,7 @@ import numpy as np
 import tyro
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
-from envs import scripted
+from envs import core, scripted
 from sajax import experiment, platform, tempo
 from sajax.errors import InputError
 from sajax.io import write_json
@@ -80,17 +80,12 @@ def task_config(task: str, args: Args):
 
 def make_replay(env, steps: int):
     """A jitted ``replay(keys (N,), actions (N, T, A), v) -> success (N,)``: each episode's recorded actions
-    downsampled by tempo ``v`` and played open loop from the reset ``scripted.make_recorder`` gave it."""
+    downsampled by tempo ``v`` and played open loop (``core.step_chunk``: stopped at the episode's end, a step
+    whose physics blows up cutting it) from the reset ``scripted.make_recorder`` gave it."""
 
     def one(key, actions, v):
-        def tick(carry, action):
-            state, done = carry
-            stepped = env.step(state, action)
-            return (jax.tree.map(lambda a, b: jnp.where(done, a, b), state, stepped), done | stepped.done), None
-
-        start = (env.reset(scripted.reset_key(key)), jnp.bool_(False))
-        (_, done), _ = jax.lax.scan(tick, start, tempo.accel(actions, v, steps))
-        return done
+        _, outcome = core.step_chunk(env, env.reset(scripted.reset_key(key)), tempo.accel(actions, v, steps))
+        return outcome.done
 
     return jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
 
@@ -100,8 +95,7 @@ def accelerated_replays(task: str, env, num: int, tempos: tuple[float, ...]) -> 
     module = importlib.import_module(f"envs.{task}")
     cfg = env.cfg
     record = scripted.make_recorder(env, functools.partial(module.demo_plan, env), module.DEMO_MAX_STEPS, 1.0,
-                                    cfg.demo_noise if hasattr(cfg, "demo_noise") else (0.0, 0.0),
-                                    getattr(cfg, "demo_noise_windows", None))
+                                    getattr(cfg, "demo_noise", (0.0, 0.0)), getattr(cfg, "demo_noise_windows", None))
     keys = jax.random.split(jax.random.PRNGKey(0), num)
     _, actions, recorded, _ = record(keys)
     kept = np.flatnonzero(np.asarray(recorded))
@@ -118,15 +112,17 @@ def accelerated_replays(task: str, env, num: int, tempos: tuple[float, ...]) -> 
 def main(argv: list[str] | None = None) -> None:
     platform.enable_compilation_cache()
     args = tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
+    if args.accel and (bad := [task for task in args.task if task not in REPLAYABLE]):
+        raise SystemExit(f"error: --accel replays {', '.join(REPLAYABLE)}; not {', '.join(bad)}")
+    try:
+        configs = {task: task_config(task, args) for task in args.task}
+    except InputError as err:
+        raise SystemExit(f"error: {err}") from None
     rows = []
     print("| task | speed | demos tried | success rate | mean length | min | max | seconds |")
     print("|---|---|---|---|---|---|---|---|")
-    for task in args.task:
+    for task, cfg in configs.items():
         module = importlib.import_module(f"envs.{task}")
-        try:
-            cfg = task_config(task, args)
-        except InputError as err:
-            raise SystemExit(f"error: {err}") from None
         for speed in args.speeds:
             start = time.perf_counter()
             try:
@@ -141,11 +137,9 @@ def main(argv: list[str] | None = None) -> None:
             print(f"| {task} | {speed:g} | {row['tried']} | {row['success_rate']:.3f} | {row['mean_length']:.1f} | "
                   f"{row['min_length']} | {row['max_length']} | {row['seconds']:.0f} |", flush=True)
     if args.accel:
-        if bad := [task for task in args.task if task not in REPLAYABLE]:
-            raise SystemExit(f"error: --accel replays {', '.join(REPLAYABLE)}; not {', '.join(bad)}")
         print("\n| task | tempo | demos replayed | success rate | seconds |\n|---|---|---|---|---|")
-        for task in args.task:
-            env = type(experiment.load(task).make_env())(task_config(task, args))
+        for task, cfg in configs.items():
+            env = type(experiment.load(task).make_env())(cfg)
             for row in accelerated_replays(task, env, args.num, args.accel):
                 rows.append(row)
                 print(f"| {task} | {row['accel']:g} | {row['demos']} | {row['success_rate']:.3f} | {row['seconds']:.0f} |",
