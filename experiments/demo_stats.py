@@ -65,17 +65,12 @@ class Args:
 
 def task_config(task: str, args: Args):
     """The env config the demonstrator of ``task`` runs in: the experiment's, with ``args``' physics options
-    (the experiments' own --timestep / --max-contact-points) and demonstrator options (DART noise, holds, drop margin)."""
-    cfg = experiment.with_physics(experiment.load(task), args.timestep, args.max_contact_points).make_env().cfg
-    demonstrator = {"demo_noise": args.demo_noise, "demo_settle": args.demo_settle,
-                    "demo_drop_margin": args.demo_drop_margin, "demo_close": args.demo_close}
-    for field, value in demonstrator.items():
-        if value is None:
-            continue
-        if not hasattr(cfg, field):
-            raise InputError(f"--{field.replace('_', '-')} is not an option of {task}'s demonstrator")
-        cfg = dataclasses.replace(cfg, **{field: tuple(value) if isinstance(value, tuple) else value})
-    return cfg
+    (the experiments' own --timestep / --max-contact-points) and demonstrator options (DART noise, holds, drop
+    margin, close), refused where the task's config lacks one."""
+    physics = experiment.with_physics(experiment.load(task), args.timestep, args.max_contact_points)
+    options = experiment.options_given(demo_noise=args.demo_noise, demo_settle=args.demo_settle,
+                                       demo_drop_margin=args.demo_drop_margin, demo_close=args.demo_close)
+    return experiment.with_env_config(physics, **options).make_env().cfg
 
 
 def make_replay(env, steps: int):

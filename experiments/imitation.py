@@ -109,28 +109,20 @@ LEGACY_NUT = dict(nut_material=(("density", "1000"),), drop_height=0.02)
 
 
 def chosen_experiment(args: Args) -> experiment.Experiment:
-    task = experiment.load(args.task)
-    scene = {**(LEGACY_NUT if args.legacy_nut else {}),
-             **({} if args.grasp_reach is None else {"grasp_reach": args.grasp_reach})}
-    if scene and args.task != "square":
-        raise InputError("--legacy-nut and --grasp-reach are for --task square")
-    can_only = {"demo_drop_margin": args.demo_drop_margin,
-                "demo_close": None if args.demo_close is None else tuple(args.demo_close)}
-    if any(value is not None for value in can_only.values()) and args.task != "can":
-        raise InputError("--demo-drop-margin and --demo-close are for --task can")
-    scene.update({field: value for field, value in can_only.items() if value is not None})
-    if args.demo_settle is not None:
-        scene["demo_settle"] = tuple(args.demo_settle)
-    if args.demo_noise is not None:
-        scene["demo_noise"] = tuple(args.demo_noise)
-    if args.demo_noise_windows is not None:
-        ends = tuple(args.demo_noise_windows)
-        if len(ends) % 2:
-            raise InputError(f"--demo-noise-windows takes pairs of waypoints, got {len(ends)} numbers")
-        scene["demo_noise_windows"] = tuple(zip(ends[::2], ends[1::2], strict=True))
-    if scene and args.task not in PHASED:
-        raise InputError("--demo-noise, --demo-noise-windows and --demo-settle are for --task square and --task can")
-    return experiment.with_env_config(task, **scene)  # the changed config keys the demo file too
+    """The experiment of ``args.task`` with the scene and demonstrator options given (``experiment.with_env_config``
+    refuses one the task's config lacks)."""
+    if args.legacy_nut and args.task != "square":
+        raise InputError("--legacy-nut is for --task square")
+    windows = args.demo_noise_windows
+    if windows is not None:
+        if len(windows) % 2:
+            raise InputError(f"--demo-noise-windows takes pairs of waypoints, got {len(windows)} numbers")
+        windows = tuple(zip(windows[::2], windows[1::2], strict=True))
+    options = experiment.options_given(
+        grasp_reach=args.grasp_reach, demo_noise=args.demo_noise, demo_noise_windows=windows,
+        demo_settle=args.demo_settle, demo_drop_margin=args.demo_drop_margin, demo_close=args.demo_close)
+    # the changed config keys the demo file too
+    return experiment.with_env_config(experiment.load(args.task), **(LEGACY_NUT if args.legacy_nut else {}), **options)
 
 
 def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:

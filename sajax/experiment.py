@@ -97,15 +97,27 @@ def with_physics(experiment: Experiment, timestep: float | None = None, max_cont
 
 def with_env_config(experiment: Experiment, **fields: Any) -> Experiment:
     """``experiment`` whose env is built from its env's config with ``fields`` changed (a new env: the experiment's
-    own is never modified). The changed config keys the demo file too, so its demos are made and kept apart."""
+    own is never modified). The changed config keys the demo file too, so its demos are made and kept apart.
+    A field the config lacks (e.g. a Can demonstrator option given for Square) is refused here, in one line."""
     if not fields:
         return experiment
+    cfg = experiment.make_env().cfg
+    unknown = sorted(set(fields) - {field.name for field in dataclasses.fields(cfg)})
+    if unknown:
+        raise InputError(f"{', '.join(unknown)}: not an option of {experiment.name}'s env ({type(cfg).__name__})")
 
     def make_env() -> Env:
         env = experiment.make_env()
         return type(env)(dataclasses.replace(env.cfg, **fields))
 
     return dataclasses.replace(experiment, make_env=make_env)
+
+
+def options_given(**values: Any) -> dict:
+    """The command-line options that were set (not None), sequences as tuples: the ``fields`` a script passes to
+    ``with_env_config`` from flags named like the config's fields."""
+    return {name: tuple(value) if isinstance(value, (list, tuple)) else value
+            for name, value in values.items() if value is not None}
 
 
 def smoke_sized(experiment: Experiment) -> Experiment:

@@ -18,7 +18,7 @@ def test_demo_noise_replaces_the_task_configs_and_is_refused_where_there_is_none
     assert clean.demo_noise_windows == default.demo_noise_windows
     coarse = demo_stats.task_config("square", demo_stats.Args(timestep=0.005, demo_noise=(0.0, 0.0)))
     assert coarse.panda.timestep == 0.005 and coarse.demo_noise == (0.0, 0.0)
-    with pytest.raises(InputError, match="not an option of lift's demonstrator"):
+    with pytest.raises(InputError, match="demo_noise: not an option of lift's env"):
         demo_stats.task_config("lift", demo_stats.Args(demo_noise=(0.0, 0.0)))
 
 
@@ -47,5 +47,5 @@ def test_accelerated_replay_plays_the_recording_downsampled_from_its_reset():
 def test_demonstrator_options_replace_the_task_configs():
     held = demo_stats.task_config("can", demo_stats.Args(demo_settle=(9.0, 12.0), demo_drop_margin=0.07))
     assert held.demo_settle == (9.0, 12.0) and held.demo_drop_margin == 0.07
-    with pytest.raises(InputError, match="not an option of square's demonstrator"):
+    with pytest.raises(InputError, match="demo_drop_margin: not an option of square's env"):
         demo_stats.task_config("square", demo_stats.Args(demo_drop_margin=0.07))

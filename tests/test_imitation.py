@@ -83,7 +83,7 @@ def test_scene_options_change_the_env_and_its_demo_file():
                                                       demo_close=(14.0, 16.0))).make_env().cfg
     assert held.demo_settle == (9.0, 12.0) and held.demo_drop_margin == 0.07 and held.demo_close == (14.0, 16.0)
     for can_only in ({"demo_drop_margin": 0.07}, {"demo_close": (14.0, 16.0)}):
-        with pytest.raises(InputError, match="for --task can"):
+        with pytest.raises(InputError, match="not an option of square's env"):
             imitation.chosen_experiment(imitation.Args(**can_only))
     with pytest.raises(InputError, match="pairs of waypoints"):
         imitation.chosen_experiment(imitation.Args(demo_noise_windows=(0, 2, 4)))
@@ -92,12 +92,14 @@ def test_scene_options_change_the_env_and_its_demo_file():
     assert can_default.cfg.demo_noise == (0.01, 0.17) and can_clean.cfg.demo_noise == (0.0, 0.0)
     can_task = experiment.load("can")
     assert experiment.default_demo_file(can_task, can_clean) != experiment.default_demo_file(can_task, can_default)
-    with pytest.raises(InputError, match="for --task square and --task can"):
+    with pytest.raises(InputError, match="demo_noise: not an option of lift's env"):
         imitation.chosen_experiment(imitation.Args(task="lift", demo_noise=(0.01, 0.17)))
     legacy = imitation.chosen_experiment(imitation.Args(legacy_nut=True, grasp_reach=0.054)).make_env()
     assert legacy.cfg.drop_height == 0.02 and legacy.cfg.grasp_reach == 0.054
-    with pytest.raises(InputError, match="for --task square"):
+    with pytest.raises(InputError, match="grasp_reach: not an option of can's env"):
         imitation.chosen_experiment(imitation.Args(task="can", grasp_reach=0.054))
+    with pytest.raises(InputError, match="--legacy-nut is for --task square"):
+        imitation.chosen_experiment(imitation.Args(task="can", legacy_nut=True))
 
 
 def test_params_round_trip_and_refuse_another_runs(tmp_path):
