@@ -45,13 +45,14 @@ class CanConfig:
     wall_top: float = 0.92
     time_limit: int = 400
     # the demonstrator's DART noise (square.SquareConfig's): targets executed displaced by a smooth noise of
-    # these stds (m, rad), the plan's recorded; between these pairs of demo_plan's waypoints (0 the start, 2 the
-    # hand at its grasp, 4 the can lifted, 5 over the goal); (0, 0) plays the plan as is. With the obs encoder,
-    # No-Accel's pre-trained success 0.929 -> 0.955 (4 seeds x 400 rollouts, docs/RESULTS.md)
+    # these stds (m, rad), the plan's recorded; between these pairs of demo_plan's waypoints
+    # (scripted.PICK_AND_PLACE: 0 the start, 2 the hand at its grasp, 5 the can lifted, 6 over the goal); (0, 0)
+    # plays the plan as is. With the obs encoder, No-Accel's pre-trained success 0.929 -> 0.955 (4 seeds x 400
+    # rollouts, docs/RESULTS.md)
     demo_noise: tuple[float, float] = (0.01, 0.17)
     demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
     # control steps (drawn in this range at speed 1, times the demo's pace) the demonstrator holds the can over
-    # the goal before lowering it (waypoint 6), as Square's demonstrator over the peg; (0, 0): no hold
+    # the goal before lowering it (waypoint 7), as Square's demonstrator over the peg; (0, 0): no hold
     demo_settle: tuple[float, float] = (0.0, 0.0)
     # m inside the goal quadrant's sides where the demonstrator drops the can: played faster, the hand lags its
     # target and cuts the carry's corner inward, and a can lowered near bin 2's dividers lands on one
@@ -60,6 +61,10 @@ class CanConfig:
     # gripper on the can before lifting it; the gripper needs about 4, and a tempo-3 chunk of the demos
     # compresses 8-10 to 3
     demo_close: tuple[float, float] = (8.0, 10.0)
+    # control steps (drawn in this range at speed 1, times the demo's pace) the demonstrator waits at the grasp,
+    # gripper open, before closing it: played faster, the hand lags its descending target and the fingers would
+    # close above the grasp; (0, 0): none, the close starts as the target arrives
+    demo_dwell: tuple[float, float] = (0.0, 0.0)
 
 
 def default_config() -> CanConfig:
@@ -114,8 +119,8 @@ def goal_box(env: Can) -> tuple[tuple[float, float], tuple[float, float]]:
 
 
 def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:
-    """Above the can, down, close, lift over the walls, carry to a point of the goal quadrant, hold there
-    (``CanConfig.demo_settle``), lower, open, leave.
+    """Above the can, down, wait there (``CanConfig.demo_dwell``), close, lift over the walls, carry to a point of
+    the goal quadrant, hold there (``CanConfig.demo_settle``), lower, open, leave: ``scripted.pick_and_place``.
 
     About 116 steps at speed 1 (robomimic's proficient-human Can demos). The can is round: the grasp keeps
     the home orientation. Per demo: pace in [0.85, 1.2], segment durations and the drop point drawn.
@@ -127,8 +132,6 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     durations = scripted.segment_durations(keys[1], pace, low=(20.0, 12.0, close_low, 14.0, 30.0, 14.0, 7.0, 10.0),
                                            high=(26.0, 16.0, close_high, 18.0, 38.0, 18.0, 9.0, 12.0),
                                            min_steps=(0, 0, 4, 0, 0, 0, 3, 0))
-    settle = scripted.hold(jax.random.fold_in(key, 1), pace, env.cfg.demo_settle)
-    durations = jnp.concatenate([durations[:5], settle[None], durations[5:]])  # the hold over the goal after the carry
     hover = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
     goal_low, goal_high = jnp.asarray(env.cfg.goal_low), jnp.asarray(env.cfg.goal_high)
     margin = env.cfg.demo_drop_margin
@@ -143,11 +146,9 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     over_goal = jnp.concatenate([drop_xy, jnp.array([carry_z])])
     dropped = over_goal.at[2].set(env.cfg.floor_height + CAN_HALF_HEIGHT + 0.01)
     left = dropped + jnp.array([0.0, 0.0, 0.08])
-    pos = jnp.stack([env.robot.eef_pos(physics), above, grasp, grasp, lifted, over_goal, over_goal, dropped, dropped, left])
-    start_quat = scripted.same_hemisphere(env.robot.eef_quat(physics), home)
-    quat = jnp.stack([start_quat] + [home] * 9)
-    grip = jnp.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
-    return scripted.Plan(pos=pos, quat=quat, grip=grip, arrive=scripted.arrivals(durations))
+    start = env.robot.eef_pos(physics), scripted.same_hemisphere(env.robot.eef_quat(physics), home)
+    return scripted.pick_and_place(key, pace, durations, start, above, grasp, lifted, over_goal, dropped, left, home,
+                                   home, env.cfg.demo_dwell, env.cfg.demo_settle)
 
 
 GRASP_OFFSET = ("x", "y", "up")

@@ -55,6 +55,8 @@ class Args:
     """Square and Can: the demonstrator's DART noise stds (m, rad) instead of the task config's (0 0: none)"""
     demo_settle: tuple[float, float] | None = None
     """Square and Can: the demonstrator's hold over the goal before lowering, steps at speed 1 (0 0: none)"""
+    demo_dwell: tuple[float, float] | None = None
+    """Square and Can: the demonstrator's wait at the grasp before closing, steps at speed 1 (0 0: none)"""
     demo_drop_margin: float | None = None
     """Can: how far inside the goal quadrant's sides the demonstrator drops the can (m)"""
     demo_close: tuple[float, float] | None = None
@@ -69,7 +71,8 @@ def task_config(task: str, args: Args):
     margin, close), refused where the task's config lacks one."""
     physics = experiment.with_physics(experiment.load(task), args.timestep, args.max_contact_points)
     options = experiment.options_given(demo_noise=args.demo_noise, demo_settle=args.demo_settle,
-                                       demo_drop_margin=args.demo_drop_margin, demo_close=args.demo_close)
+                                       demo_dwell=args.demo_dwell, demo_drop_margin=args.demo_drop_margin,
+                                       demo_close=args.demo_close)
     return experiment.with_env_config(physics, **options).make_env().cfg
 
 

@@ -84,11 +84,14 @@ class Args:
     """Square and Can: the demonstrator executes its targets displaced by a smooth noise of these stds (m, rad),
     recording the undisplaced ones (DART; the task config's demo_noise: 0.01 0.17 for both; 0 0: none)"""
     demo_noise_windows: tuple[int, ...] | None = None
-    """Square and Can: where that noise runs, as pairs of demo_plan's waypoints (default 0 2: from the start to
-    the grasp; 0 2 4 5 adds the carry, from the object lifted to over the goal)"""
+    """Square and Can: where that noise runs, as pairs of demo_plan's waypoints (scripted.PICK_AND_PLACE; default
+    0 2: from the start to the grasp; 0 2 5 6 adds the carry, from the object lifted to over the goal)"""
     demo_settle: tuple[float, float] | None = None
     """Square and Can: the demonstrator holds the object over the goal for this many steps (drawn, at speed 1)
     before lowering it (SquareConfig / CanConfig.demo_settle; Square's default 9 12, Can's 0 0: no hold)"""
+    demo_dwell: tuple[float, float] | None = None
+    """Square and Can: the demonstrator waits at the grasp, gripper open, for this many steps (drawn, at speed 1)
+    before closing it (SquareConfig / CanConfig.demo_dwell; default 0 0: no wait)"""
     demo_drop_margin: float | None = None
     """Can only: how far inside the goal quadrant's sides the demonstrator drops the can (m; default 0.04)"""
     demo_close: tuple[float, float] | None = None
@@ -120,7 +123,7 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
         windows = tuple(zip(windows[::2], windows[1::2], strict=True))
     options = experiment.options_given(
         grasp_reach=args.grasp_reach, demo_noise=args.demo_noise, demo_noise_windows=windows,
-        demo_settle=args.demo_settle, demo_drop_margin=args.demo_drop_margin, demo_close=args.demo_close)
+        demo_settle=args.demo_settle, demo_dwell=args.demo_dwell, demo_drop_margin=args.demo_drop_margin, demo_close=args.demo_close)
     # the changed config keys the demo file too
     return experiment.with_env_config(experiment.load(args.task), **(LEGACY_NUT if args.legacy_nut else {}), **options)
 
@@ -228,7 +231,8 @@ def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[s
     with the median closest approach (cm) of the failures that lifted, where those still holding it at the end
     left it (mm, signed medians) and how far (cm, median) those that never lifted moved the object; with
     ``offset_names`` too (the task's GRASP_OFFSET) the median size of each grasp offset (mm, a turn in deg) of
-    the successes and of the failures that never lifted, and the share of rollouts that never closed the gripper."""
+    the successes, of the failures that dropped the object and of those that never lifted it, and the share of
+    rollouts that never closed the gripper."""
     success, length = rollout["success"], rollout["length"]
     out = {"success_rate": float(success.mean()),
            "execution_time": float(length[success].mean()) if success.any() else float("nan"),
@@ -238,8 +242,8 @@ def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[s
         out["phases"] = {name: float(reached[:, i].mean()) for i, name in enumerate(phase_names)}
         failed = ~success
         never_lifted = failed & ~reached[:, 0]
-        out["failures"] = {"never lifted": float(never_lifted.mean()),
-                           "dropped": float((failed & reached[:, 0] & ~held).mean()),
+        dropped = failed & reached[:, 0] & ~held
+        out["failures"] = {"never lifted": float(never_lifted.mean()), "dropped": float(dropped.mean()),
                            "held to the end": float((failed & held).mean())}
         approach = rollout["closest"][failed & reached[:, 0]]
         out["failed_closest_cm"] = float(np.median(approach) * 100) if approach.size else float("nan")
@@ -261,7 +265,7 @@ def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[s
             out["grasp_offset"] = {
                 group: {f"{n} {'deg' if n == 'turn' else 'mm'}": float(np.median(size[members & closed, i]))
                         if (members & closed).any() else float("nan") for i, n in enumerate(offset_names)}
-                for group, members in (("succeeded", success), ("never lifted", never_lifted))}
+                for group, members in (("succeeded", success), ("dropped", dropped), ("never lifted", never_lifted))}
             out["never_closed"] = float((~closed).mean())
     return out
 

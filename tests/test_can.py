@@ -63,23 +63,23 @@ def test_scripted_demos_succeed(env):
         assert np.abs(np.diff(demo["actions"][:, :6], axis=0)).max() < 0.3
 
 
-def test_demonstrator_hold_close_and_drop_margin(env, states):
-    """CanConfig.demo_settle holds the hand still over the goal before it lowers the can, and nothing else
-    moves; demo_close sets how long the gripper closes; demo_drop_margin keeps the drop point that far inside
-    the goal quadrant."""
+def test_demonstrator_holds_close_and_drop_margin(env, states):
+    """CanConfig.demo_dwell and demo_settle give the demonstrator's plan its wait at the grasp and its hold over
+    the goal (scripted.pick_and_place; none by default); demo_close sets how long the gripper closes;
+    demo_drop_margin keeps the drop point that far inside the goal quadrant."""
+    waypoint = scripted.PICK_AND_PLACE.index
     state = jax.tree.map(lambda x: x[0], states)
     key = jax.random.PRNGKey(3)
-    held = can.Can(dataclasses.replace(env.cfg, demo_settle=(10.0, 10.0), demo_drop_margin=0.07))
+    held = can.Can(dataclasses.replace(env.cfg, demo_dwell=(6.0, 6.0), demo_settle=(10.0, 10.0),
+                                       demo_drop_margin=0.07))
     plan, plan_held = can.demo_plan(env, key, state), can.demo_plan(held, key, state)
-    hold = float(plan_held.arrive[6] - plan_held.arrive[5])
-    assert 8.0 <= hold <= 12.0 and float(plan.arrive[6] - plan.arrive[5]) == 0.0  # 10 steps times the pace
-    steps = np.arange(0.0, float(plan.arrive[-1]) + 5.0, 0.5, dtype=np.float32)
-    target = np.stack([np.asarray(scripted.target_at(plan, t)) for t in steps])
-    target_held = np.stack([np.asarray(scripted.target_at(plan_held, t + (t > plan.arrive[5]) * hold)) for t in steps])
-    np.testing.assert_allclose(target_held[:, 2:], target[:, 2:], atol=1e-5)  # the same motion, paused; z, turn, grip
+    for name, steps in (("dwelt", 6.0), ("settled", 10.0)):
+        assert float(plan.arrive[waypoint(name)] - plan.arrive[waypoint(name) - 1]) == 0.0
+        hold = float(plan_held.arrive[waypoint(name)] - plan_held.arrive[waypoint(name) - 1])
+        assert 0.85 * steps <= hold <= 1.2 * steps  # times the pace
     slow = can.demo_plan(can.Can(dataclasses.replace(env.cfg, demo_close=(20.0, 20.0))), key, state)
-    closing = float(slow.arrive[3] - slow.arrive[2])
-    assert 17.0 <= closing <= 24.0 and closing > float(plan.arrive[3] - plan.arrive[2])  # 20 steps times the pace
-    drop = np.asarray(plan_held.pos[7, :2])
+    closing = float(slow.arrive[waypoint("closed")] - slow.arrive[waypoint("dwelt")])
+    assert 17.0 <= closing <= 24.0 and closing > float(plan.arrive[waypoint("closed")] - plan.arrive[waypoint("dwelt")])
+    drop = np.asarray(plan_held.pos[waypoint("lowered"), :2])
     low, high = np.asarray(env.cfg.goal_low[:2]), np.asarray(env.cfg.goal_high[:2])
     assert (drop >= low + 0.07 - 1e-6).all() and (drop <= high - 0.07 + 1e-6).all()

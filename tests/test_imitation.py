@@ -24,7 +24,7 @@ def rollout():
             "end_offset": np.asarray([[0.0, 0.0, 0.0], [0.1, 0.1, 0.0], [0.02, -0.001, 0.11], [0.2, 0.0, 0.0]]),
             "paths": np.zeros((4, 2, 3), np.float32), "alive": np.ones((4, 2), bool),
             # (along, across, up m, turn rad) where each first closed the gripper; the last never closed it
-            "grasp_offset": np.asarray([[0.001, -0.002, 0.0, 0.05], [0.0] * 4, [0.0] * 4, [np.nan] * 4])}
+            "grasp_offset": np.asarray([[0.001, -0.002, 0.0, 0.05], [0.0, 0.0, 0.012, 0.0], [0.0] * 4, [np.nan] * 4])}
 
 
 def test_summarise_counts_phases_failures_and_success_by_initial_yaw():
@@ -47,6 +47,7 @@ def test_summarise_counts_phases_failures_and_success_by_initial_yaw():
     np.testing.assert_allclose(list(offsets["grasp_offset"]["succeeded"].values()), [1.0, 2.0, 0.0, np.degrees(0.05)])
     assert list(offsets["grasp_offset"]["succeeded"]) == ["along mm", "across mm", "up mm", "turn deg"]
     assert all(np.isnan(v) for v in offsets["grasp_offset"]["never lifted"].values())  # it never closed
+    np.testing.assert_allclose(list(offsets["grasp_offset"]["dropped"].values()), [0.0, 0.0, 12.0, 0.0])  # the drop's
     never = {**rollout(), "success": np.zeros(4, bool)}
     assert np.isnan(imitation.summarise(never, ())["execution_time"]) and "failures" not in imitation.summarise(never, ())
 
@@ -80,8 +81,9 @@ def test_scene_options_change_the_env_and_its_demo_file():
     assert unheld.make_env().cfg.demo_settle == (0.0, 0.0) and env.cfg.demo_settle == (9.0, 12.0)
     assert experiment.default_demo_file(unheld, unheld.make_env()) != experiment.default_demo_file(default, env)
     held = imitation.chosen_experiment(imitation.Args(task="can", demo_settle=(9.0, 12.0), demo_drop_margin=0.07,
-                                                      demo_close=(14.0, 16.0))).make_env().cfg
+                                                      demo_close=(14.0, 16.0), demo_dwell=(6.0, 8.0))).make_env().cfg
     assert held.demo_settle == (9.0, 12.0) and held.demo_drop_margin == 0.07 and held.demo_close == (14.0, 16.0)
+    assert held.demo_dwell == (6.0, 8.0)
     for can_only in ({"demo_drop_margin": 0.07}, {"demo_close": (14.0, 16.0)}):
         with pytest.raises(InputError, match="not an option of square's env"):
             imitation.chosen_experiment(imitation.Args(**can_only))

@@ -10,7 +10,7 @@ import pytest
 from conftest import success_with_object_at
 
 import sajax  # noqa: F401
-from envs import panda, rotations, square
+from envs import panda, rotations, scripted, square
 from experiments import square_stages
 
 NUM = 4
@@ -140,24 +140,22 @@ def test_the_demonstrator_grasps_the_handle_clear_of_the_ring(env, states):
     np.testing.assert_allclose(displaced.pos[2] - plan.pos[2], [*(0.01 * along + 0.002 * across), 0.003], atol=1e-6)
     turn = rotations.quat_mul(displaced.quat[2], rotations.quat_conj(plan.quat[2]))
     assert np.isclose(abs(float(rotations.yaw_of(turn))), 0.1, atol=1e-5)
-    np.testing.assert_allclose(displaced.pos[5:], plan.pos[5:], atol=1e-6)  # carried to the peg as planned
+    over_peg = scripted.PICK_AND_PLACE.index("over goal")
+    np.testing.assert_allclose(displaced.pos[over_peg:], plan.pos[over_peg:], atol=1e-6)  # carried to the peg as planned
 
 
-def test_the_demonstrator_can_hold_the_nut_over_the_peg_before_lowering(env, states):
-    """SquareConfig.demo_settle (default 9-12 steps) inserts a hold over the peg (waypoint 6) of that many steps
-    times the demo's pace, and leaves the rest of the plan as it was; (0, 0) holds for no time."""
+def test_the_demonstrator_holds_the_nut_over_the_peg_before_lowering(env, states):
+    """SquareConfig.demo_settle (default 9-12 steps) is the plan's hold over the peg (scripted.pick_and_place) of
+    that many steps times the demo's pace; (0, 0) holds for no time; by default no wait at the grasp."""
+    settled = scripted.PICK_AND_PLACE.index("settled")
     state = jax.tree.map(lambda x: x[0], states)
-    assert env.cfg.demo_settle == (9.0, 12.0)
+    assert env.cfg.demo_settle == (9.0, 12.0) and env.cfg.demo_dwell == (0.0, 0.0)
     plain = square.demo_plan(square.Square(dataclasses.replace(env.cfg, demo_settle=(0.0, 0.0))), jax.random.key(0),
                              state)
     held = square.demo_plan(env, jax.random.key(0), state)
-    assert float(plain.arrive[6] - plain.arrive[5]) == 0.0
-    hold = float(held.arrive[6] - held.arrive[5])
-    assert 9.0 * 0.85 <= hold <= 12.0 * 1.2
-    np.testing.assert_array_equal(held.pos, plain.pos)
-    np.testing.assert_array_equal(held.pos[6], held.pos[5])  # the hold: waypoint 6 is over the peg again
-    np.testing.assert_allclose(held.arrive[6:] - hold, plain.arrive[6:], rtol=1e-6)
-    np.testing.assert_array_equal(held.arrive[:6], plain.arrive[:6])
+    assert float(plain.arrive[settled] - plain.arrive[settled - 1]) == 0.0
+    assert 9.0 * 0.85 <= float(held.arrive[settled] - held.arrive[settled - 1]) <= 12.0 * 1.2
+
 
 def with_hand_at(env, physics, pos, quat):
     """``physics`` with the eef read at ``pos`` and the hand turned to ``quat`` (kinematics' outputs only)."""
