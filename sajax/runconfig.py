@@ -48,6 +48,9 @@ class Args:
     """iterations between evaluations (10 if unset)"""
     eval_episodes: int = 400
     """rollouts per evaluation"""
+    actor_lr: float | None = None
+    """fine-tuning's actor learning rate (the experiment's if unset: 1e-5, the paper's, on the robot tasks; DPPO's
+    own MLP configs use 1e-4)"""
     pretrain_steps: int | None = None
     """gradient steps of pre-training (the experiment's if unset)"""
     denoiser: Literal["unet", "mlp"] | None = None
@@ -99,6 +102,7 @@ class Args:
                    "--iterations and --eval-every must be >= 1"),
                   (self.eval_episodes >= 1, "--eval-episodes must be >= 1"),
                   (self.timestep is None or self.timestep > 0, f"--timestep must be > 0, got {self.timestep}"),
+                  (self.actor_lr is None or self.actor_lr > 0, f"--actor-lr must be > 0, got {self.actor_lr}"),
                   (len(set(self.method)) == len(self.method) and self.method, "--method: give each method once"),
                   (not (self.policy == "flow" and self.algo == "dppo"),
                    "--policy flow needs --algo parl: DPPO fine-tunes a DDPM policy's denoising steps")]
@@ -232,7 +236,8 @@ def resolve(experiment: Experiment, args: Args) -> RunConfig:
         policy=dataclasses.replace(experiment.policy, denoiser=args.denoiser or experiment.policy.denoiser,
                                    kind=args.policy),
         pretrain=dataclasses.replace(experiment.pretrain, steps=args.pretrain_steps or experiment.pretrain.steps),
-        dppo=dataclasses.replace(experiment.dppo, num_envs=args.num_envs or experiment.dppo.num_envs),
+        dppo=dataclasses.replace(experiment.dppo, num_envs=args.num_envs or experiment.dppo.num_envs,
+                                 actor_lr=args.actor_lr or experiment.dppo.actor_lr),
         demospeedup=experiment.demospeedup, speedtuning=experiment.speedtuning,
         speedtuning_horizon=experiment.speedtuning_horizon, methods=tuple(args.method), seeds=args.seeds,
         vmax=args.vmax, v=args.v, iterations=args.iterations or experiment.iterations,

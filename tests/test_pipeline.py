@@ -74,6 +74,8 @@ def test_bad_arguments_fail_early():
         runconfig.Args(iterations=0).validate()
     with pytest.raises(ValueError, match="give each method once"):
         runconfig.Args(method=("speedaug", "speedaug")).validate()
+    with pytest.raises(ValueError, match="--actor-lr must be > 0"):
+        runconfig.Args(actor_lr=0.0).validate()
 
 
 def test_demos_only_makes_the_demo_file_and_stops(tmp_path, monkeypatch):
@@ -152,6 +154,8 @@ def test_a_gpu_sized_robot_run_says_so_at_once_on_a_cpu():
         return runconfig.gpu_sized_notice(config, config.make_env())
 
     assert "sized for a GPU (6 lanes x 1024 envs x 120 iterations" in notice(lift) and "--smoke" in notice(lift)
+    assert runconfig.resolve(lift, runconfig.Args(actor_lr=1e-4)).dppo.actor_lr == 1e-4  # --actor-lr
+    assert runconfig.resolve(lift, runconfig.Args()).dppo.actor_lr == lift.dppo.actor_lr
     assert notice(lift, smoke=True) is None and notice(maze) is None
 
 
