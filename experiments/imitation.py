@@ -123,7 +123,8 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
         windows = tuple(zip(windows[::2], windows[1::2], strict=True))
     options = experiment.options_given(
         grasp_reach=args.grasp_reach, demo_noise=args.demo_noise, demo_noise_windows=windows,
-        demo_settle=args.demo_settle, demo_dwell=args.demo_dwell, demo_drop_margin=args.demo_drop_margin, demo_close=args.demo_close)
+        demo_settle=args.demo_settle, demo_dwell=args.demo_dwell, demo_drop_margin=args.demo_drop_margin,
+        demo_close=args.demo_close)
     # the changed config keys the demo file too
     return experiment.with_env_config(experiment.load(args.task), **(LEGACY_NUT if args.legacy_nut else {}), **options)
 
