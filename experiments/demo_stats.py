@@ -12,7 +12,8 @@ Speed 3 plays the same motions three times faster (the gripper keeps its physica
 that the demos are slow on purpose and a x3 speed-up is physically possible. ``--accel`` instead downsamples
 each recorded demo by a tempo (``tempo.accel`` over the whole demo, what SpeedAug trains on chunk by chunk:
 the gripper's closing shrinks too) and plays it open loop from the demo's own start: how many of the motions
-a SpeedAug policy is shown at that tempo this physics can carry out.
+a SpeedAug policy is shown at that tempo this physics can carry out, and (Can, Square) how far above the
+demonstrator's grasp the hand is as the gripper closes (the hand lags its target more the faster it goes).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import tyro
 
 import sajax  # noqa: F401  (first: the CPU XLA flag)
 from envs import core, scripted
+from experiments import imitation
 from sajax import experiment, platform, tempo
 from sajax.errors import InputError
 from sajax.io import write_json
@@ -76,20 +78,43 @@ def task_config(task: str, args: Args):
     return experiment.with_env_config(physics, **options).make_env().cfg
 
 
-def make_replay(env, steps: int):
-    """A jitted ``replay(keys (N,), actions (N, T, A), v) -> success (N,)``: each episode's recorded actions
-    downsampled by tempo ``v`` and played open loop (``core.step_chunk``: stopped at the episode's end, a step
-    whose physics blows up cutting it) from the reset ``scripted.make_recorder`` gave it."""
+REPLAY_CHUNK = 8  # steps between the replay's readings of the hand: a policy's executed chunk (imitation.py's)
+
+
+def make_replay(env, steps: int, grasp_offset=None):
+    """A jitted ``replay(keys (N,), actions (N, T, A), v) -> (success (N,), grasp (N, K))``: each episode's
+    recorded actions downsampled by tempo ``v`` and played open loop, REPLAY_CHUNK steps at a time
+    (``core.step_chunk``: stopped at the episode's end, a step whose physics blows up cutting it), from the reset
+    ``scripted.make_recorder`` gave it. With a task's ``grasp_offset(env, physics) -> (K,)``, ``grasp`` is the
+    hand's offset from the demonstrator's grasp at the first chunk start after the gripper began to close, as
+    imitation.py reads a policy's (NaN where it never closed); (N, 0) without."""
+    chunks = -(-steps // REPLAY_CHUNK)
 
     def one(key, actions, v):
-        _, outcome = core.step_chunk(env, env.reset(scripted.reset_key(key)), tempo.accel(actions, v, steps))
-        return outcome.done
+        start = env.reset(scripted.reset_key(key))
+        read = (lambda physics: grasp_offset(env, physics)) if grasp_offset else (lambda physics: jnp.zeros(0))
+
+        def chunk(carry, actions):
+            state, ended, success, grasp = carry
+            closing = (state.physics.grip > imitation.CLOSING) if grasp_offset else jnp.bool_(False)
+            first = closing & ~ended & jnp.all(jnp.isnan(grasp))
+            grasp = jnp.where(first, read(state.physics), grasp)
+            state, outcome = core.step_chunk(env, state, actions)
+            success = success | (outcome.done & ~ended)
+            return (state, ended | outcome.done | outcome.truncated, success, grasp), None
+
+        played = tempo.accel(actions, v, chunks * REPLAY_CHUNK).reshape(chunks, REPLAY_CHUNK, -1)
+        no = jnp.bool_(False)
+        (_, _, success, grasp), _ = jax.lax.scan(chunk, (start, no, no, jnp.full_like(read(start.physics), jnp.nan)),
+                                                 played)
+        return success, grasp
 
     return jax.jit(jax.vmap(one, in_axes=(0, 0, None)))
 
 
 def accelerated_replays(task: str, env, num: int, tempos: tuple[float, ...]) -> list[dict]:
-    """Success of the demonstrator's ``num`` episodes, the successful ones replayed at each tempo."""
+    """Success of the demonstrator's ``num`` episodes, the successful ones replayed at each tempo, and (Can,
+    Square) the median size of the replays' grasp offsets, successes and failures apart (mm; a turn in deg)."""
     module = importlib.import_module(f"envs.{task}")
     cfg = env.cfg
     record = scripted.make_recorder(env, functools.partial(module.demo_plan, env), module.DEMO_MAX_STEPS, 1.0,
@@ -97,13 +122,17 @@ def accelerated_replays(task: str, env, num: int, tempos: tuple[float, ...]) -> 
     keys = jax.random.split(jax.random.PRNGKey(0), num)
     _, actions, recorded, _ = record(keys)
     kept = np.flatnonzero(np.asarray(recorded))
-    replay = make_replay(env, module.DEMO_MAX_STEPS)
+    names = getattr(module, "GRASP_OFFSET", ())
+    replay = make_replay(env, module.DEMO_MAX_STEPS, getattr(module, "grasp_offset", None))
     rows = []
     for v in tempos:
         start = time.perf_counter()
-        success = np.asarray(replay(keys[kept], actions[kept], jnp.float32(v)))
-        rows.append({"task": task, "accel": v, "demos": len(kept), "success_rate": float(success.mean()),
-                     "seconds": time.perf_counter() - start})
+        success, grasp = map(np.asarray, replay(keys[kept], actions[kept], jnp.float32(v)))
+        row = {"task": task, "accel": v, "demos": len(kept), "success_rate": float(success.mean())}
+        if names:
+            row["grasp_offset"] = {group: imitation.offset_sizes(grasp, names, members)
+                                   for group, members in (("succeeded", success), ("failed", ~success))}
+        rows.append({**row, "seconds": time.perf_counter() - start})
     return rows
 
 
@@ -135,13 +164,16 @@ def main(argv: list[str] | None = None) -> None:
             print(f"| {task} | {speed:g} | {row['tried']} | {row['success_rate']:.3f} | {row['mean_length']:.1f} | "
                   f"{row['min_length']} | {row['max_length']} | {row['seconds']:.0f} |", flush=True)
     if args.accel:
-        print("\n| task | tempo | demos replayed | success rate | seconds |\n|---|---|---|---|---|")
+        print("\n| task | tempo | demos replayed | success rate | hand above the grasp as it closes (mm, median): "
+              "succeeded / failed | seconds |\n|---|---|---|---|---|---|")
         for task, cfg in configs.items():
             env = type(experiment.load(task).make_env())(cfg)
             for row in accelerated_replays(task, env, args.num, args.accel):
                 rows.append(row)
-                print(f"| {task} | {row['accel']:g} | {row['demos']} | {row['success_rate']:.3f} | {row['seconds']:.0f} |",
-                      flush=True)
+                up = " / ".join(f"{row['grasp_offset'][group]['up mm']:.1f}" for group in ("succeeded", "failed")) \
+                    if "grasp_offset" in row else "n/a"
+                print(f"| {task} | {row['accel']:g} | {row['demos']} | {row['success_rate']:.3f} | {up} | "
+                      f"{row['seconds']:.0f} |", flush=True)
     if args.out:
         write_json(args.out, rows)
 

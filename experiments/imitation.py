@@ -226,6 +226,15 @@ def demo_fit(policy, norms, params, demos, key: jax.Array) -> dict:
             "rotation_deg_by_start": by_start(rotation_deg)}
 
 
+def offset_sizes(offset: np.ndarray, names: tuple[str, ...], members: np.ndarray) -> dict:
+    """The median size of each grasp offset (E, K; a task's GRASP_OFFSET ``names``) over the ``members`` (E,) that
+    closed the gripper (no NaN): mm, a turn in deg; NaN where none did."""
+    closed = members & ~np.isnan(offset[:, 0])
+    size = np.abs(offset) * np.asarray([np.degrees(1.0) if n == "turn" else 1000.0 for n in names])
+    return {f"{n} {'deg' if n == 'turn' else 'mm'}": float(np.median(size[closed, i])) if closed.any() else float("nan")
+            for i, n in enumerate(names)}
+
+
 def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[str, ...] = ()) -> dict:
     """One lane's numbers from its ``rollouts`` (NumPy arrays): success, execution time, success by initial yaw
     and, for a phased task, the phases reached and how the failures ended (never lifted, dropped, still held)
@@ -261,13 +270,9 @@ def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[s
             out["unlifted_moved_cm"] = float(np.median(moved) * 100)
         if offset_names:
             offset = rollout["grasp_offset"]
-            closed = ~np.isnan(offset[:, 0])
-            size = np.abs(offset) * np.asarray([np.degrees(1.0) if n == "turn" else 1000.0 for n in offset_names])
-            out["grasp_offset"] = {
-                group: {f"{n} {'deg' if n == 'turn' else 'mm'}": float(np.median(size[members & closed, i]))
-                        if (members & closed).any() else float("nan") for i, n in enumerate(offset_names)}
-                for group, members in (("succeeded", success), ("dropped", dropped), ("never lifted", never_lifted))}
-            out["never_closed"] = float((~closed).mean())
+            out["grasp_offset"] = {group: offset_sizes(offset, offset_names, members) for group, members in
+                                   (("succeeded", success), ("dropped", dropped), ("never lifted", never_lifted))}
+            out["never_closed"] = float(np.isnan(offset[:, 0]).mean())
     return out
 
 

@@ -1,9 +1,11 @@
 """experiments/demo_stats.py: the env config its demonstrators run in, and its accelerated replays."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from conftest import EchoEnv, echo_plan
+from flax import struct
 
 import sajax  # noqa: F401
 from envs import scripted
@@ -38,10 +40,46 @@ def test_accelerated_replay_plays_the_recording_downsampled_from_its_reset():
     keys = jax.random.split(jax.random.key(0), 4)
     _, actions, success, _ = scripted.make_recorder(ReachEnv(), echo_plan, 30)(keys)
     replay = demo_stats.make_replay(ReachEnv(), 30)
-    assert not np.asarray(success).any() and not np.asarray(replay(keys, actions, 1.0)).any()
-    assert np.asarray(replay(keys, actions, 2.0)).all()
+    assert not np.asarray(success).any() and not np.asarray(replay(keys, actions, 1.0)[0]).any()
+    played, grasp = replay(keys, actions, 2.0)
+    assert np.asarray(played).all() and grasp.shape == (4, 0)  # no grasp_offset given: none read
     assert scripted.reset_key(keys[1]).shape == keys[1].shape and not np.array_equal(
         jax.random.key_data(scripted.reset_key(keys[1])), jax.random.key_data(keys[1]))
+
+
+@struct.dataclass
+class Gripper:
+    grip: jax.Array  # the last gripper command executed
+    steps: jax.Array
+
+
+class GripEnv(EchoEnv):
+    """EchoEnv with a gripper that follows its command at once; ``read`` gives the steps taken as a grasp offset."""
+
+    def reset(self, key):
+        return super().reset(key).replace(physics=Gripper(grip=jnp.float32(-1.0), steps=jnp.int32(0)))
+
+    def step(self, state, action):
+        state = super().step(state, action)
+        return state.replace(physics=Gripper(grip=action[6], steps=state.physics.steps + 1))
+
+
+def closing_plan(key, state, speed):
+    """Still, open, then the gripper closes from step 12."""
+    home = jnp.asarray([0.0, 1.0, 0.0, 0.0])
+    return scripted.Plan(pos=jnp.zeros((3, 3)), quat=jnp.stack([home] * 3), grip=jnp.asarray([-1.0, -1.0, 1.0]),
+                         arrive=jnp.asarray([0.0, 12.0, 20.0]))
+
+
+def test_the_replay_reads_the_grasp_at_the_first_chunk_start_after_the_gripper_began_to_close():
+    """As imitation.py reads a policy's grasp: the gripper's command turns at step 12, so at tempo 1 the first
+    chunk start (every 8 steps) that sees it closing is step 16, at tempo 2 (the turn at step 6) step 8."""
+    keys = jax.random.split(jax.random.key(0), 2)
+    _, actions, _, _ = scripted.make_recorder(GripEnv(), closing_plan, 30)(keys)
+    replay = demo_stats.make_replay(GripEnv(), 30, lambda env, physics: physics.steps[None].astype(jnp.float32))
+    np.testing.assert_array_equal(replay(keys, actions, 1.0)[1], [[16.0], [16.0]])
+    np.testing.assert_array_equal(replay(keys, actions, 2.0)[1], [[8.0], [8.0]])
+    assert np.isnan(replay(keys, actions.at[:, :, 6].set(-1.0), 1.0)[1]).all()  # never closed: NaN
 
 
 def test_demonstrator_options_replace_the_task_configs():
