@@ -15,8 +15,9 @@ what it measured. Beside it, <out>_paths.npz holds the latest point's rollouts (
 starts, success, initial yaw, grasp offsets) and, for Can and Square, <out>_paths.png draws them from above;
 the JSON counts how the failures ended (never lifted, dropped, still held at the time limit) and how far
 the policy's hand was from the demonstrator's grasp where it closed the gripper (``square.grasp_offset``,
-``can.grasp_offset``). ``--legacy-nut``: Square with the nut of sajax's earlier scene (density 1000,
-MuJoCo's default contact, dropped from 2 cm), for comparison with robosuite's (the default).
+``can.grasp_offset``), and how fast and evenly the successes and the drops carried the object
+(``carry_speed``). ``--legacy-nut``: Square with the nut of sajax's earlier scene (density 1000, MuJoCo's
+default contact, dropped from 2 cm), for comparison with robosuite's (the default).
 """
 
 from __future__ import annotations
@@ -168,6 +169,7 @@ def rollouts(env, policy, norms, params, key, episodes: int, phased) -> dict:
         # a success has passed every phase (the object cannot reach the goal region without being lifted over it)
         out["reached"] = jnp.any(inside, axis=1) | success[:, None]
         last = jnp.sum(alive, axis=1) - 1
+        out["lifted"] = inside[..., 0]  # (E, C): at which chunk starts the object was up
         out["lifted_at_end"] = jnp.take_along_axis(inside[..., 0], last[:, None], axis=1)[:, 0]
         low, high = (jnp.asarray(c, jnp.float32) for c in phased.goal_box(env))
         distance = jnp.linalg.norm(paths[..., :2] - (low + high) / 2, axis=-1)
@@ -226,6 +228,18 @@ def demo_fit(policy, norms, params, demos, key: jax.Array) -> dict:
             "rotation_deg_by_start": by_start(rotation_deg)}
 
 
+def carry_speed(paths: np.ndarray, lifted: np.ndarray, members: np.ndarray) -> dict:
+    """How fast the ``members`` (E,) carried the object, from its positions at chunk starts (E, C, 3) while
+    ``lifted`` (E, C): the median distance it moved over a chunk (mm) and the median change of that from one
+    chunk to the next (mm): a policy that executes chunk after chunk at one tempo changes it little, one that
+    switches tempo between chunks jerks what it carries. NaN where no member carried it over two chunks."""
+    moved = np.linalg.norm(np.diff(paths, axis=1), axis=-1) * 1000  # (E, C - 1)
+    up = (lifted[:, 1:] & lifted[:, :-1]) & members[:, None]
+    change, both = np.abs(np.diff(moved, axis=1)), up[:, 1:] & up[:, :-1]
+    return {"speed": float(np.median(moved[up])) if up.any() else float("nan"),
+            "change": float(np.median(change[both])) if both.any() else float("nan")}
+
+
 def offset_sizes(offset: np.ndarray, names: tuple[str, ...], members: np.ndarray) -> dict:
     """The median size of each grasp offset (E, K; a task's GRASP_OFFSET ``names``) over the ``members`` (E,) that
     closed the gripper (no NaN): mm, a turn in deg; NaN where none did."""
@@ -268,6 +282,8 @@ def summarise(rollout: dict, phase_names: tuple[str, ...], offset_names: tuple[s
             landed = paths[:, 1, :2]  # after the first chunk: the object has come to rest from its reset
             moved = np.linalg.norm(paths[np.arange(unlifted.size), last, :2] - landed, axis=-1)
             out["unlifted_moved_cm"] = float(np.median(moved) * 100)
+        out["carry_mm_per_chunk"] = {group: carry_speed(rollout["paths"], rollout["lifted"], members)
+                                     for group, members in (("succeeded", success), ("dropped", dropped))}
         if offset_names:
             offset = rollout["grasp_offset"]
             out["grasp_offset"] = {group: offset_sizes(offset, offset_names, members) for group, members in
@@ -400,9 +416,9 @@ def save_paths(out: str, result: dict, rollout: dict, box) -> None:
     success, initial yaw) and, for a task with a goal ``box``, <out>_paths.png (``plot_paths``)."""
     stem = os.path.splitext(out)[0]
     with atomic_path(f"{stem}_paths.npz") as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(f, **{k: rollout[k] for k in ("paths", "alive", "success", "yaw", "end_offset", "grasp_offset",
-                                                            "hand_offsets", "commanded_offsets")
-                                  if k in rollout},
+        kept = ("paths", "alive", "lifted", "success", "yaw", "end_offset", "grasp_offset", "hand_offsets",
+                "commanded_offsets")
+        np.savez_compressed(f, **{k: rollout[k] for k in kept if k in rollout},
                             lanes=np.asarray([f"{m} {s}" for m, s in result["lanes"]]))
     if box is not None:
         plot_paths(f"{stem}_paths.png", result, rollout, box)
@@ -433,6 +449,9 @@ def table(result: dict, point: dict) -> str:
             lines.append(f"{method} {seed}, failures held to the end left the object (median, mm from the goal's "
                          "centre; up: above where it came to rest): "
                          + ", ".join(f"{axis} {value:+.1f}" for axis, value in lane["held_end_mm"].items()))
+        if "carry_mm_per_chunk" in lane:
+            lines.append(f"{method} {seed}, the carry (mm per chunk, median; its change chunk to chunk): " + "; ".join(
+                f"{group} {sizes['speed']:.1f} ({sizes['change']:.1f})" for group, sizes in lane["carry_mm_per_chunk"].items()))
         if "grasp_offset" in lane:
             lines.append(f"{method} {seed}, median grasp offsets: " + "; ".join(
                 f"{group} " + ", ".join(f"{name} {value:.1f}" for name, value in sizes.items())

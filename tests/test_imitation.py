@@ -22,7 +22,7 @@ def rollout():
             "closest": np.asarray([0.0, 0.04, 0.02, np.inf]),
             # where each left the object (x, y from the goal's centre, up from its rest; m): the held one on the peg's top
             "end_offset": np.asarray([[0.0, 0.0, 0.0], [0.1, 0.1, 0.0], [0.02, -0.001, 0.11], [0.2, 0.0, 0.0]]),
-            "paths": np.zeros((4, 2, 3), np.float32), "alive": np.ones((4, 2), bool),
+            "paths": np.zeros((4, 2, 3), np.float32), "alive": np.ones((4, 2), bool), "lifted": np.zeros((4, 2), bool),
             # (along, across, up m, turn rad) where each first closed the gripper; the last never closed it
             "grasp_offset": np.asarray([[0.001, -0.002, 0.0, 0.05], [0.0, 0.0, 0.012, 0.0], [0.0] * 4, [np.nan] * 4])}
 
@@ -35,7 +35,8 @@ def test_summarise_counts_phases_failures_and_success_by_initial_yaw():
     assert np.isclose(out["failed_closest_cm"], 3.0)  # the median of the two failures that lifted: 4 and 2 cm
     assert out["unlifted_moved_cm"] == 0.0  # the one never lifted stayed where it landed
     np.testing.assert_allclose(list(out["held_end_mm"].values()), [20.0, -1.0, 110.0])  # the held one's, signed
-    pushed = {**rollout(), "paths": np.zeros((4, 3, 3), np.float32), "alive": np.ones((4, 3), bool)}
+    pushed = {**rollout(), "paths": np.zeros((4, 3, 3), np.float32), "alive": np.ones((4, 3), bool),
+              "lifted": np.zeros((4, 3), bool)}
     pushed["paths"][3, 0] = (0.3, 0.0, 0.9)  # falling at its reset: not counted as moved
     pushed["paths"][3, 2, :2] = (0.03, 0.04)
     assert np.isclose(imitation.summarise(pushed, ("lifted", "placed"))["unlifted_moved_cm"], 5.0)
@@ -102,6 +103,19 @@ def test_scene_options_change_the_env_and_its_demo_file():
         imitation.chosen_experiment(imitation.Args(task="can", grasp_reach=0.054))
     with pytest.raises(InputError, match="--legacy-nut is for --task square"):
         imitation.chosen_experiment(imitation.Args(task="can", legacy_nut=True))
+
+
+def test_carry_speed_reads_how_fast_and_how_evenly_the_object_moved_while_up():
+    """One episode carries the object 10 mm per chunk throughout, another 10 then 30 mm (a tempo switch); the
+    chunk starts where it was down do not count."""
+    x = np.asarray([[0.0, 0.0, 0.01, 0.02, 0.03], [0.0, 0.0, 0.01, 0.04, 0.05]])
+    paths = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=-1)
+    lifted = np.asarray([[False, True, True, True, False], [False, True, True, True, False]])
+    even = imitation.carry_speed(paths, lifted, np.asarray([True, False]))
+    np.testing.assert_allclose([even["speed"], even["change"]], [10.0, 0.0], atol=1e-9)
+    jerky = imitation.carry_speed(paths, lifted, np.asarray([False, True]))
+    np.testing.assert_allclose([jerky["speed"], jerky["change"]], [20.0, 20.0], atol=1e-9)
+    assert np.isnan(imitation.carry_speed(paths, lifted, np.zeros(2, bool))["speed"])
 
 
 def test_params_round_trip_and_refuse_another_runs(tmp_path):
