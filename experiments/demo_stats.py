@@ -12,8 +12,8 @@ Speed 3 plays the same motions three times faster (the gripper keeps its physica
 that the demos are slow on purpose and a x3 speed-up is physically possible. ``--accel`` instead downsamples
 each recorded demo by a tempo (``tempo.accel`` over the whole demo, what SpeedAug trains on chunk by chunk:
 the gripper's closing shrinks too) and plays it open loop from the demo's own start: how many of the motions
-a SpeedAug policy is shown at that tempo this physics can carry out, and (Can, Square) how far above the
-demonstrator's grasp the hand is as the gripper closes (the hand lags its target more the faster it goes).
+a SpeedAug policy is shown at that tempo this physics can carry out, and (Can, Square) how far off the
+demonstrator's grasp the hand is as the gripper closes (it lags its descending target more the faster it goes).
 """
 
 from __future__ import annotations
@@ -164,8 +164,8 @@ def main(argv: list[str] | None = None) -> None:
             print(f"| {task} | {speed:g} | {row['tried']} | {row['success_rate']:.3f} | {row['mean_length']:.1f} | "
                   f"{row['min_length']} | {row['max_length']} | {row['seconds']:.0f} |", flush=True)
     if args.accel:
-        print("\n| task | tempo | demos replayed | success rate | hand above the grasp as it closes (mm, median): "
-              "succeeded / failed | seconds |\n|---|---|---|---|---|---|")
+        print("\n| task | tempo | demos replayed | success rate | the hand off the grasp's height as it closes (mm, "
+              "median size): succeeded / failed | seconds |\n|---|---|---|---|---|---|")
         for task, cfg in configs.items():
             env = type(experiment.load(task).make_env())(cfg)
             for row in accelerated_replays(task, env, args.num, args.accel):
