@@ -54,8 +54,8 @@ class Args:
     """pre-training methods, vmapped side by side"""
     vmax: float = 3.0
     """SpeedAug's maximum tempo"""
-    v: float = 2.0
-    """Accel's constant tempo"""
+    v: float = 3.0
+    """Accel's constant tempo (the paper's: 3)"""
     seeds: int = 2
     """seeds per method"""
     episodes: int = 400

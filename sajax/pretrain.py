@@ -54,7 +54,7 @@ class PretrainState:
     row_tempo: jax.Array  # (N,) per-frame tempo factor (ones except for DemoSpeedup)
 
 
-def tempo_range(method: str, v_max: float = 3.0, v: float = 2.0) -> tuple[float, float]:
+def tempo_range(method: str, v_max: float = 3.0, v: float = 3.0) -> tuple[float, float]:
     """The (v_lo, v_hi) of a pre-training method."""
     if method == "noaccel":
         return 1.0, 1.0

@@ -36,8 +36,8 @@ class Args:
     speedtuning"""
     vmax: float = 3.0
     """SpeedAug's maximum tempo: v ~ U(1, vmax)"""
-    v: float = 2.0
-    """Accel's constant tempo"""
+    v: float = 3.0
+    """Accel's constant tempo (the paper's Table 1: 3, as SpeedAug's v_max)"""
     seeds: int = 3
     """seeds per method, vmapped in one process"""
     num_envs: int | None = None
