@@ -147,8 +147,8 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     dropped = over_goal.at[2].set(env.cfg.floor_height + CAN_HALF_HEIGHT + 0.01)
     left = dropped + jnp.array([0.0, 0.0, 0.08])
     start = env.robot.eef_pos(physics), scripted.same_hemisphere(env.robot.eef_quat(physics), home)
-    return scripted.pick_and_place(key, pace, durations, start, above, grasp, lifted, over_goal, dropped, left, home,
-                                   home, env.cfg.demo_dwell, env.cfg.demo_settle)
+    return scripted.pick_and_place(key, pace, durations, start, above, grasp, lifted, over_goal, dropped, left,
+                                   grasp_quat=home, place_quat=home, dwell=env.cfg.demo_dwell, settle=env.cfg.demo_settle)
 
 
 GRASP_OFFSET = ("x", "y", "up")

@@ -85,7 +85,7 @@ PICK_AND_PLACE = ("start", "above", "at grasp", "dwelt", "closed", "lifted", "ov
 
 def pick_and_place(key: jax.Array, pace: jax.Array, durations: jax.Array, start: tuple[jax.Array, jax.Array],
                    above: jax.Array, grasp: jax.Array, lifted: jax.Array, over_goal: jax.Array, lowered: jax.Array,
-                   left: jax.Array, grasp_quat: jax.Array, place_quat: jax.Array,
+                   left: jax.Array, *, grasp_quat: jax.Array, place_quat: jax.Array,
                    dwell: tuple[float, float] = (0.0, 0.0), settle: tuple[float, float] = (0.0, 0.0)) -> Plan:
     """The plan of a pick-and-place demonstrator (Can's, Square's), waypoints ``PICK_AND_PLACE``: from ``start``
     (position, orientation) above the object, down to the grasp, wait there open for a ``dwell`` (``hold``: the

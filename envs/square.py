@@ -197,7 +197,8 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
     left = dropped + jnp.array([0.0, 0.0, 0.05])
     start = env.robot.eef_pos(physics), scripted.same_hemisphere(env.robot.eef_quat(physics), home)
     return scripted.pick_and_place(key, pace, durations, start, above, grasp, lifted, over_peg, dropped, left,
-                                   grasp_quat, place_quat, env.cfg.demo_dwell, env.cfg.demo_settle)
+                                   grasp_quat=grasp_quat, place_quat=place_quat, dwell=env.cfg.demo_dwell,
+                                   settle=env.cfg.demo_settle)
 
 
 GRASP_OFFSET = ("along", "across", "up", "turn")

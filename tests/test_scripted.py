@@ -15,8 +15,8 @@ def plan(dwell=(0.0, 0.0), settle=(0.0, 0.0)):
     durations = jnp.asarray([20.0, 12.0, 8.0, 14.0, 30.0, 14.0, 7.0, 10.0])
     return scripted.pick_and_place(jax.random.key(0), jnp.float32(1.0), durations, (point(0, 0, 1.2), HOME),
                                    point(0, 0, 1.0), point(0, 0, 0.9), point(0, 0, 1.1), point(0.3, 0, 1.1),
-                                   point(0.3, 0, 0.9), point(0.3, 0, 1.0), HOME, rotations.yaw_quat(jnp.pi / 4),
-                                   dwell, settle)
+                                   point(0.3, 0, 0.9), point(0.3, 0, 1.0), grasp_quat=HOME,
+                                   place_quat=rotations.yaw_quat(jnp.pi / 4), dwell=dwell, settle=settle)
 
 
 def targets(p, steps):
