@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # Compiling dominates the suite and mostly keeps one core busy, so it runs in two pytest workers (one per CI
-# core): 11 min 20 s with a fresh compilation cache on the 2-core CPU with nothing else running (2026-12-21, 178 tests);
+# core): 10 min 15 s on a fresh clone (fresh compilation cache) on the 2-core CPU (2026-12-22, 196 tests);
 # --dist loadfile keeps a file's shared fixtures on one worker, and --no-loadscope-reorder hands the files out
 # longest first (tests/conftest.py orders them).
 TEST_WORKERS ?= 2
