@@ -92,8 +92,8 @@ def pick_and_place(key: jax.Array, pace: jax.Array, durations: jax.Array, start:
     hand catches up with its target), close, lift, carry over the goal, hold it there for a ``settle``, lower,
     open, leave. ``durations`` (8,): the approach, descent, close, lift, carry, lowering, release and leaving;
     the hand keeps ``grasp_quat`` until the can or nut is lifted and turns to ``place_quat`` on the carry."""
-    waits = hold(jax.random.fold_in(key, 2), pace, dwell), hold(jax.random.fold_in(key, 1), pace, settle)
-    durations = jnp.concatenate([durations[:2], waits[0][None], durations[2:5], waits[1][None], durations[5:]])
+    dwell_steps, settle_steps = hold(jax.random.fold_in(key, 2), pace, dwell), hold(jax.random.fold_in(key, 1), pace, settle)
+    durations = jnp.concatenate([durations[:2], dwell_steps[None], durations[2:5], settle_steps[None], durations[5:]])
     pos = jnp.stack([start[0], above, grasp, grasp, grasp, lifted, over_goal, over_goal, lowered, lowered, left])
     quat = jnp.stack([start[1]] + [grasp_quat] * 5 + [place_quat] * 5)
     grip = jnp.array([-1.0, -1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
