@@ -369,10 +369,7 @@ def demo_plan(env: "Kitchen", key: jax.Array, state: State, speed: float = 1.0) 
 def demo_action(env: "Kitchen", plan: JointPlan, t: jax.Array, state: State) -> jax.Array:
     """The plan's joint targets at (fractional) step ``t``, min-jerk between waypoints, plus what the arm's servos
     need to hold them against gravity (the bias forces over their stiffness)."""
-    last = plan.arrive.shape[0] - 1
-    i = jnp.clip(jnp.searchsorted(plan.arrive, t, side="right"), 1, last)
-    t0, t1 = plan.arrive[i - 1], plan.arrive[i]
-    s = scripted.min_jerk(jnp.clip((t - t0) / jnp.maximum(t1 - t0, 1e-6), 0.0, 1.0))
+    i, s = scripted.segment_at(plan.arrive, t)
     target = plan.qpos[i - 1] + s * (plan.qpos[i] - plan.qpos[i - 1])
     sag = state.physics.data.qfrc_bias[:7] / env.arm_stiffness
     return target.at[:7].add(sag)

@@ -36,12 +36,18 @@ def min_jerk(s: jax.Array) -> jax.Array:
     return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
 
 
+def segment_at(arrive: jax.Array, t: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Where (fractional) control step ``t`` falls on a plan whose waypoints are reached at ``arrive`` (K,): the
+    segment's end waypoint ``i`` (1..K-1) and how far along it the min-jerk profile is, in [0, 1]."""
+    i = jnp.clip(jnp.searchsorted(arrive, t, side="right"), 1, arrive.shape[0] - 1)
+    t0, t1 = arrive[i - 1], arrive[i]
+    return i, min_jerk(jnp.clip((t - t0) / jnp.maximum(t1 - t0, 1e-6), 0.0, 1.0))
+
+
 def target_at(plan: Plan, t: jax.Array) -> jax.Array:
     """The absolute action (7,) the plan asks for at (fractional) control step ``t``; the last pose is held."""
     last = plan.arrive.shape[0] - 1
-    i = jnp.clip(jnp.searchsorted(plan.arrive, t, side="right"), 1, last)
-    t0, t1 = plan.arrive[i - 1], plan.arrive[i]
-    s = min_jerk(jnp.clip((t - t0) / jnp.maximum(t1 - t0, 1e-6), 0.0, 1.0))
+    i, s = segment_at(plan.arrive, t)
     pos = plan.pos[i - 1] + s * (plan.pos[i] - plan.pos[i - 1])
     quat = rotations.slerp(plan.quat[i - 1], plan.quat[i], s)
     grip = jnp.where(t >= plan.arrive[last], plan.grip[last], plan.grip[i])
