@@ -32,10 +32,10 @@ EXPERIMENT = Experiment(
     # 1024 envs x 6 chunks x 8 actions = 49K env steps per iteration (the paper: 23040 / batch 1440).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=6, minibatch_size=2048, actor_lr=1e-5),
     goals=((0.99, 2.0), (0.99, 3.0)),
-    paper=(("noaccel", 0.99, 2.0, 6.1e6, 5.8e3), ("speedaug", 0.99, 2.0, 2.6e6, 3.6e3), ("accel", 0.99, 2.0, 3.7e6, 5.0e3),
-           ("speedtuning", 0.99, 2.0, None, None), ("demospeedup", 0.99, 2.0, 4.2e6, 5.6e3),
-           ("noaccel", 0.99, 3.0, None, None), ("speedaug", 0.99, 3.0, 10e6, 14e3), ("accel", 0.99, 3.0, None, None),
-           ("speedtuning", 0.99, 3.0, None, None), ("demospeedup", 0.99, 3.0, None, None)),
+    paper=(("noaccel", 0.99, 2.0, 6.1e6, 5.8e3), ("speedaug", 0.99, 2.0, 2.6e6, 3.6e3), ("accel(2)", 0.99, 2.0, 3.7e6, 5.0e3),
+           ("accel(3)", 0.99, 2.0, 2.1e6, 5.6e3), ("speedtuning", 0.99, 2.0, None, None), ("demospeedup", 0.99, 2.0, 4.2e6, 5.6e3),
+           ("noaccel", 0.99, 3.0, None, None), ("speedaug", 0.99, 3.0, 10e6, 14e3), ("accel(2)", 0.99, 3.0, None, None),
+           ("accel(3)", 0.99, 3.0, 18e6, 28e3), ("speedtuning", 0.99, 3.0, None, None), ("demospeedup", 0.99, 3.0, None, None)),
     iterations=130,  # 6.4M env steps: the paper's No-Accel needs 6.1M for (0.99, x2), its SpeedAug 2.6M
 )
 

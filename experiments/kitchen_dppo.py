@@ -34,8 +34,8 @@ EXPERIMENT = Experiment(
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=4, minibatch_size=2048, actor_lr=1e-5),
     # the paper's Kitchen goal (its Table 1 gives env steps only)
     goals=((0.99, 1.5),),
-    paper=(("noaccel", 0.99, 1.5, 28e6, None), ("speedaug", 0.99, 1.5, 13e6, None), ("accel", 0.99, 1.5, 22e6, None),
-           ("speedtuning", 0.99, 1.5, None, None), ("demospeedup", 0.99, 1.5, 20e6, None)),
+    paper=(("noaccel", 0.99, 1.5, 28e6, None), ("speedaug", 0.99, 1.5, 13e6, None), ("accel(2)", 0.99, 1.5, 22e6, None),
+           ("accel(3)", 0.99, 1.5, None, None), ("speedtuning", 0.99, 1.5, None, None), ("demospeedup", 0.99, 1.5, 20e6, None)),
     speedtuning=SpeedTuningConfig(tempos=(1.0, 2.0, 3.0)),  # the paper's Kitchen tempos
     demospeedup=DemoSpeedupConfig(v_low=1.0, v_high=3.0),  # and its (v_low, v_high)
     iterations=900,  # 29.5M env steps: the paper's No-Accel needs 28M for (0.99, x1.5), its SpeedAug 13M

@@ -32,8 +32,8 @@ EXPERIMENT = Experiment(
     # minibatch 1024 pairs gives 400 gradient steps per iteration (the paper: 7680 env steps / batch 480).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=4, minibatch_size=1024, actor_lr=1e-5),
     goals=((0.99, 1.5), (0.99, 2.0), (0.99, 2.5)),
-    paper=(("noaccel", 0.99, 2.0, 3.6e6, 5.5e3), ("speedaug", 0.99, 2.0, 0.7e6, 1.4e3), ("accel", 0.99, 2.0, 2.1e6, 3.4e3),
-           ("speedtuning", 0.99, 2.0, None, None), ("demospeedup", 0.99, 2.0, 3.9e6, 5.8e3)),
+    paper=(("noaccel", 0.99, 2.0, 3.6e6, 5.5e3), ("speedaug", 0.99, 2.0, 0.7e6, 1.4e3), ("accel(2)", 0.99, 2.0, 2.1e6, 3.4e3),
+           ("accel(3)", 0.99, 2.0, 0.9e6, 3.1e3), ("speedtuning", 0.99, 2.0, None, None), ("demospeedup", 0.99, 2.0, 3.9e6, 5.8e3)),
     speedtuning=SpeedTuningConfig(backup_steps=1),  # the paper's for Lift (3 for the other manipulation tasks)
     iterations=120,  # 3.9M env steps: the paper's No-Accel needs 3.6M for (0.99, x2), its SpeedAug 0.7M
 )

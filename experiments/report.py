@@ -31,7 +31,12 @@ def load(path: str) -> dict:
     if not os.path.exists(path):
         raise SystemExit(f"error: {path} does not exist (give run directories or their results.json)")
     with open(path) as f:
-        return json.load(f)
+        results = json.load(f)
+    config_file = os.path.join(os.path.dirname(path), "config.json")
+    if "v" not in results and os.path.exists(config_file):  # results.json written before it recorded Accel's tempo
+        with open(config_file) as f:
+            results["v"] = json.load(f).get("v")
+    return results
 
 
 INT_FIELDS = ("iteration", "env_steps", "failed_episodes", "diverged_chunks")
@@ -55,7 +60,7 @@ def load_unfinished(run_dir: str) -> dict:
     runs: dict[str, list[dict]] = {}
     for (method, seed), curve in curves.items():
         runs.setdefault(method, []).append(report.seed_record(seed, curve))
-    return {"task": config["task"], "runs": runs, "reference_time": float("nan"),
+    return {"task": config["task"], "runs": runs, "reference_time": float("nan"), "v": config.get("v"),
             "eval_episodes": config["eval_episodes"], "reference_path_length": None}
 
 
@@ -68,12 +73,16 @@ def merge(results: list[dict]) -> dict:
     reference = float(np.nanmean(noaccel)) if noaccel else float(results[0]["reference_time"])
     return {"task": results[0]["task"], "runs": runs, "reference_time": reference,
             "eval_episodes": results[0]["eval_episodes"],
-            "reference_path_length": results[0].get("reference_path_length"), "paper": paper_table(results[0]["task"])}
+            "reference_path_length": results[0].get("reference_path_length"), "paper": paper_table(results[0]["task"], results[0].get("v"))}
 
 
-def paper_table(task: str) -> tuple:
-    """The paper's Table 1 entries of a task (its experiment file's ``paper``), none for others."""
-    return experiment.load(task).paper if task in experiment.NAMES else ()
+def paper_table(task: str, v: float | None) -> tuple:
+    """The paper's Table 1 entries of a task (its experiment file's ``paper``) for a run whose Accel plays at tempo
+    ``v`` (no Accel rows where it is unknown), none for other tasks."""
+    if task not in experiment.NAMES:
+        return ()
+    paper = experiment.load(task)
+    return paper.paper_rows(v) if v is not None else tuple(r for r in paper.paper if not r[0].startswith("accel("))
 
 
 def table(merged: dict, goals: list[tuple[float, float]]) -> str:

@@ -35,10 +35,10 @@ EXPERIMENT = Experiment(
     # 1024 envs x 8 chunks x 8 actions = 64K env steps per iteration (the paper: 61440 / batch 3840).
     dppo=dppo.DPPOConfig(num_envs=1024, steps_per_iter=8, minibatch_size=2048, actor_lr=1e-5),
     goals=((0.97, 1.5), (0.97, 2.0), (0.97, 2.5)),
-    paper=(("noaccel", 0.97, 2.0, 19e6, 22e3), ("speedaug", 0.97, 2.0, 9.3e6, 16e3), ("accel", 0.97, 2.0, 10.9e6, 19e3),
-           ("speedtuning", 0.97, 2.0, None, None), ("demospeedup", 0.97, 2.0, 12e6, 23e3),
-           ("noaccel", 0.97, 2.5, 46e6, 56e3), ("speedaug", 0.97, 2.5, 16e6, 24e3), ("accel", 0.97, 2.5, 25e6, 37e3),
-           ("speedtuning", 0.97, 2.5, None, None), ("demospeedup", 0.97, 2.5, 31e6, 48e3)),
+    paper=(("noaccel", 0.97, 2.0, 19e6, 22e3), ("speedaug", 0.97, 2.0, 9.3e6, 16e3), ("accel(2)", 0.97, 2.0, 10.9e6, 19e3),
+           ("accel(3)", 0.97, 2.0, 31e6, 79e3), ("speedtuning", 0.97, 2.0, None, None), ("demospeedup", 0.97, 2.0, 12e6, 23e3),
+           ("noaccel", 0.97, 2.5, 46e6, 56e3), ("speedaug", 0.97, 2.5, 16e6, 24e3), ("accel(2)", 0.97, 2.5, 25e6, 37e3),
+           ("accel(3)", 0.97, 2.5, 31e6, 79e3), ("speedtuning", 0.97, 2.5, None, None), ("demospeedup", 0.97, 2.5, 31e6, 48e3)),
     iterations=300,  # 19.7M env steps: the paper's No-Accel needs 19M for (0.97, x2), its SpeedAug 9.3M
 )
 

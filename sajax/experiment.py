@@ -42,7 +42,7 @@ class Experiment:
     parl: parl.PARLConfig = parl.PARLConfig()  # --algo parl
     goals: tuple[tuple[float, float], ...] = ()  # (success, speed-up) goals for the steps-to-goal table
     # the paper's Table 1 beside ours: (method, success, speed-up, env steps, failed episodes), None where the
-    # paper's runs never reached the goal; its Accel is Accel(x2), ours at the default --v 2
+    # paper's runs never reached the goal; its Accel rows are per tempo, "accel(2)" and "accel(3)" (paper_rows)
     paper: tuple[tuple[str, float, float, float | None, float | None], ...] = ()
     demospeedup: DemoSpeedupConfig = DemoSpeedupConfig()
     speedtuning: SpeedTuningConfig = SpeedTuningConfig()
@@ -56,6 +56,13 @@ class Experiment:
     # what --smoke changes in the env's config: a time limit a few chunks long, or whatever lets the demonstrator
     # succeed that fast
     smoke_env: tuple[tuple[str, Any], ...] = (("time_limit", 40),)
+
+    def paper_rows(self, v: float) -> tuple[tuple, ...]:
+        """The paper's rows to set beside a run whose Accel plays at tempo ``v``: its Accel(v) rows as "accel"
+        (none where the paper ran no Accel(v)), every other method's as they are."""
+        accel = f"accel({v:g})"
+        return tuple(("accel", *row[1:]) if row[0] == accel else tuple(row) for row in self.paper
+                     if not row[0].startswith("accel(") or row[0] == accel)
 
 
 def load(name: str) -> Experiment:

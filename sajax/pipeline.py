@@ -99,7 +99,7 @@ def run(experiment: Experiment, config: RunConfig, resume: bool = False) -> dict
     for (method, seed), curve in zip(lanes, curves):
         goals = [evaluate.steps_to_goal(curve, s, x, reference) for s, x in config.goals]
         runs[method].append(report.seed_record(seed, curve, goals=goals))
-    results = {"task": config.task, "methods": list(config.methods), "seeds": config.seeds,
+    results = {"task": config.task, "methods": list(config.methods), "seeds": config.seeds, "v": config.v,
                "eval_episodes": config.eval_episodes, "reference_time": reference,
                "goals": [list(g) for g in config.goals], "runs": runs, "paper": [list(entry) for entry in config.paper],
                "demospeedup": timings.get(f"{config.algo}/demospeedup", {}),

@@ -244,7 +244,7 @@ def resolve(experiment: Experiment, args: Args) -> RunConfig:
         eval_every=args.eval_every or EVAL_EVERY, eval_episodes=args.eval_episodes,
         demo_file=args.demo_file or default_demo_file(experiment, env, args.smoke),
         num_demos=None if args.demo_file else args.demos or experiment.num_demos,
-        goals=experiment.goals, paper=experiment.paper, out=args.out, progress=args.progress, devices=args.devices,
+        goals=experiment.goals, paper=experiment.paper_rows(args.v), out=args.out, progress=args.progress, devices=args.devices,
         seed_shards=args.seed_shards, smoke=args.smoke, algo=args.algo,
         parl=dataclasses.replace(experiment.parl, num_envs=args.num_envs or experiment.parl.num_envs))
     if config.algo == "dppo":

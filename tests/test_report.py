@@ -5,7 +5,7 @@ import json
 import os
 
 from experiments import report as report_script
-from sajax import report
+from sajax import experiment, report
 from sajax.pipeline import LOG_FIELDS
 
 
@@ -54,6 +54,26 @@ def test_table_from_an_unfinished_run(tmp_path):
     # beside each goal, the paper's Table 1 (experiments/lift_dppo.py's paper)
     assert "| (0.99, ×2) | the paper |" in text
     assert cells == {"noaccel": ["N/A [0/1]", "3.6M (5.5K)"], "speedaug": ["3.2K (4) [1/1]", "0.7M (1.4K)"]}
+
+
+def test_the_papers_accel_row_is_the_runs_tempo(tmp_path):
+    """The paper ran Accel at tempos 2 and 3: a run's Accel is set beside the paper's Accel at its own --v (from
+    config.json where results.json predates recording it), and beside no paper row at a tempo the paper did not run."""
+    can = experiment.load("can")
+    assert ("accel", 0.99, 2.0, 2.1e6, 5.6e3) in can.paper_rows(3.0)
+    assert ("accel", 0.99, 2.0, 3.7e6, 5.0e3) in can.paper_rows(2.0)
+    assert not any(row[0].startswith("accel") for row in can.paper_rows(2.5))
+    assert len(can.paper_rows(3.0)) == len(can.paper_rows(2.5)) + 2  # the other methods' rows kept as they are
+    for v, paper in ((3.0, "2.1M (5.6K)"), (2.0, "3.7M (5.0K)")):
+        run = tmp_path / f"v{v:g}"
+        os.makedirs(run)
+        seeds = [report.seed_record(0, [point(0, 0, 0.5, 60.0), point(1000, 2, 1.0, 55.0)])]
+        json.dump({"task": "can", "runs": {"accel": seeds}, "reference_time": 130.0, "eval_episodes": 400},
+                  open(run / "results.json", "w"))
+        json.dump({"task": "can", "v": v}, open(run / "config.json", "w"))
+        text = report_script.main([str(run), "--goals", "0.99,2", "--out", str(tmp_path / "out")])
+        row = next(line for line in text.splitlines() if line.startswith("| accel"))
+        assert [c.strip() for c in row.split("|")[2:4]] == ["1.0K (2) [1/1]", paper]
 
 
 def test_subtasks_counted_by_the_env_are_reported(tmp_path):
