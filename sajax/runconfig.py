@@ -51,6 +51,9 @@ class Args:
     actor_lr: float | None = None
     """fine-tuning's actor learning rate (the experiment's if unset: 1e-5, the paper's, on the robot tasks; DPPO's
     own MLP configs use 1e-4)"""
+    finetuned_steps: int | None = None
+    """DPPO: how many of the last denoising steps fine-tuning trains (the experiment's if unset: the paper's 10
+    of 20); the earlier ones keep the pre-trained denoiser"""
     pretrain_steps: int | None = None
     """gradient steps of pre-training (the experiment's if unset)"""
     denoiser: Literal["unet", "mlp"] | None = None
@@ -234,7 +237,8 @@ def resolve(experiment: Experiment, args: Args) -> RunConfig:
     config = RunConfig(
         task=experiment.name, env=EnvSpec.of(env),
         policy=dataclasses.replace(experiment.policy, denoiser=args.denoiser or experiment.policy.denoiser,
-                                   kind=args.policy),
+                                   kind=args.policy,
+                                   finetuned_steps=args.finetuned_steps or experiment.policy.finetuned_steps),
         pretrain=dataclasses.replace(experiment.pretrain, steps=args.pretrain_steps or experiment.pretrain.steps),
         dppo=dataclasses.replace(experiment.dppo, num_envs=args.num_envs or experiment.dppo.num_envs,
                                  actor_lr=args.actor_lr or experiment.dppo.actor_lr),

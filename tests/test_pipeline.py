@@ -156,6 +156,10 @@ def test_a_gpu_sized_robot_run_says_so_at_once_on_a_cpu():
     assert "sized for a GPU (6 lanes x 1024 envs x 120 iterations" in notice(lift) and "--smoke" in notice(lift)
     assert runconfig.resolve(lift, runconfig.Args(actor_lr=1e-4)).dppo.actor_lr == 1e-4  # --actor-lr
     assert runconfig.resolve(lift, runconfig.Args()).dppo.actor_lr == lift.dppo.actor_lr
+    assert runconfig.resolve(lift, runconfig.Args(finetuned_steps=20)).policy.finetuned_steps == 20  # --finetuned-steps
+    assert runconfig.resolve(lift, runconfig.Args()).policy.finetuned_steps == lift.policy.finetuned_steps
+    with pytest.raises(ValueError, match=r"finetuned_steps must be in \[1, 20\]"):
+        runconfig.resolve(lift, runconfig.Args(finetuned_steps=21))
     assert notice(lift, smoke=True) is None and notice(maze) is None
 
 
