@@ -20,7 +20,7 @@ from sajax.policy import PolicySpec
 EXPERIMENT = Experiment(
     name="can",
     make_env=can.Can,
-    make_demos=lambda env, num, seed: can.make_demos(num, seed, cfg=env.cfg)[0],
+    make_demos=lambda env, num, seed, progress: can.make_demos(num, seed, cfg=env.cfg, progress=progress)[0],
     obs_keys=panda.OBS_KEYS,
     obs_splits=can.OBS_SPLITS,
     # The paper's horizons; an MLP denoiser with an obs encoder, as in DPPO's robomimic configs (--denoiser unet:

@@ -324,7 +324,7 @@ def main(args: Args) -> dict:
     lanes = [(m, s) for m in args.method for s in range(args.seeds)]
     single_frame_env = task.make_env()
     env = core.with_frames(single_frame_env, args.obs_history)
-    demos = experiment.load_or_make_demos(task, single_frame_env, args.demo_file, args.demos)
+    demos = experiment.load_or_make_demos(task, single_frame_env, args.demo_file, args.demos, progress=args.progress)
     policy_demos = data.stack_frames(demos, args.obs_history)
     dataset = data.ChunkDataset.from_demos(policy_demos, args.obs_normaliser)
     norms = dataset.normalisers

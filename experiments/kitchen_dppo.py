@@ -22,7 +22,7 @@ from sajax.policy import PolicySpec
 EXPERIMENT = Experiment(
     name="kitchen",
     make_env=kitchen.Kitchen,
-    make_demos=lambda env, num, seed: kitchen.make_demos(num, seed, cfg=env.cfg)[0],
+    make_demos=lambda env, num, seed, progress: kitchen.make_demos(num, seed, cfg=env.cfg, progress=progress)[0],
     demonstrator_version=kitchen.DEMONSTRATOR_VERSION,
     obs_keys=kitchen.OBS_KEYS,
     obs_splits=kitchen.OBS_SPLITS,

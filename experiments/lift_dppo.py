@@ -20,7 +20,7 @@ from sajax.policy import PolicySpec
 EXPERIMENT = Experiment(
     name="lift",
     make_env=lift.Lift,
-    make_demos=lambda env, num, seed: lift.make_demos(num, seed, cfg=env.cfg)[0],
+    make_demos=lambda env, num, seed, progress: lift.make_demos(num, seed, cfg=env.cfg, progress=progress)[0],
     obs_keys=panda.OBS_KEYS,
     obs_splits=lift.OBS_SPLITS,
     # The paper's horizons (prediction 16, execution 8). An MLP denoiser, as DPPO's own robomimic configs use,

@@ -24,7 +24,7 @@ from sajax.policy import PolicySpec
 EXPERIMENT = Experiment(
     name="maze",
     make_env=maze.Maze,
-    make_demos=lambda env, num, seed: maze.make_demos(num, seed, env.cfg),
+    make_demos=lambda env, num, seed, progress: maze.make_demos(num, seed, env.cfg, progress=progress),
     obs_keys=("robot_pos",),
     obs_splits=(2,),
     # The paper's maze horizons (prediction 4, execution 2). An MLP denoiser keeps the CPU run short.

@@ -20,7 +20,7 @@ from sajax.policy import PolicySpec
 EXPERIMENT = Experiment(
     name="square",
     make_env=square.Square,
-    make_demos=lambda env, num, seed: square.make_demos(num, seed, cfg=env.cfg)[0],
+    make_demos=lambda env, num, seed, progress: square.make_demos(num, seed, cfg=env.cfg, progress=progress)[0],
     demonstrator_version=square.DEMONSTRATOR_VERSION,
     obs_keys=panda.OBS_KEYS,
     obs_splits=square.OBS_SPLITS,

@@ -33,7 +33,8 @@ NAMES = ("maze", "lift", "can", "square", "kitchen")  # experiments/<name>_dppo.
 class Experiment:
     name: str
     make_env: Callable[[], Env]
-    make_demos: Callable[[Env, int, int], list]  # (env, num_demos, seed) -> [{"obs": (T, Do), "actions": (T, A)}]
+    # (env, num_demos, seed, progress bar) -> [{"obs": (T, Do), "actions": (T, A)}]
+    make_demos: Callable[[Env, int, int, bool], list]
     obs_keys: tuple[str, ...]
     obs_splits: tuple[int, ...]
     policy: PolicySpec
@@ -171,11 +172,12 @@ def default_demo_file(experiment: Experiment, env: Env, smoke: bool = False) -> 
     return os.path.join("runs", "demos", f"{experiment.name}_{demo_fingerprint(experiment, env)}{suffix}.hdf5")
 
 
-def demos_at(experiment: Experiment, env: Env, path: str, num_demos: int | None = None) -> list:
+def demos_at(experiment: Experiment, env: Env, path: str, num_demos: int | None = None, progress: bool = True) -> list:
     """The demos of ``path`` (a robomimic-layout HDF5 file), checked against ``env``'s dimensions; where the
-    file is missing and ``num_demos`` is given, first made there by the experiment's demonstrator in ``env``."""
+    file is missing and ``num_demos`` is given, first made there by the experiment's demonstrator in ``env``
+    (with a progress bar unless ``progress`` is off)."""
     if num_demos is not None and not os.path.exists(path):
-        made = experiment.make_demos(env, num_demos, 0)
+        made = experiment.make_demos(env, num_demos, 0, progress)
         data.save_demos(path, made, experiment.obs_keys, experiment.obs_splits,
                         {"env_name": experiment.name, "fingerprint": demo_fingerprint(experiment, env)})
     demos = data.load_demos(path, experiment.obs_keys)
@@ -187,10 +189,11 @@ def demos_at(experiment: Experiment, env: Env, path: str, num_demos: int | None 
 
 
 def load_or_make_demos(experiment: Experiment, env: Env, demo_file: str | None = None, num_demos: int | None = None,
-                       smoke: bool = False) -> list:
+                       smoke: bool = False, progress: bool = True) -> list:
     """The demos of ``demo_file``, else of ``default_demo_file``, made in ``env`` (``num_demos``, the
     experiment's by default) where that file is missing. ``env`` must be the experiment's with the run's
     physics (``with_physics``)."""
     if demo_file is not None:
         return demos_at(experiment, env, demo_file)
-    return demos_at(experiment, env, default_demo_file(experiment, env, smoke), num_demos or experiment.num_demos)
+    return demos_at(experiment, env, default_demo_file(experiment, env, smoke), num_demos or experiment.num_demos,
+                    progress)

@@ -278,7 +278,7 @@ def resumed(args: Args) -> RunConfig:
 def demos(experiment: Experiment, config: RunConfig, env: Env) -> list:
     """The run's demos: ``config.demo_file``, made in ``env`` by the experiment's demonstrator where it is the
     default file and missing."""
-    return demos_at(experiment, env, config.demo_file, config.num_demos)
+    return demos_at(experiment, env, config.demo_file, config.num_demos, config.progress)
 
 
 def most_envs_per_call(experiment: Experiment, args: Args) -> int:

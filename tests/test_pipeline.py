@@ -25,7 +25,7 @@ def tiny_run(tmp_path_factory):
         # (at the default 0.08 the first iterations go to fixing clipped corners).
         wide = dataclasses.replace(maze.default_config(), demo_clearance=0.25)
         task = dataclasses.replace(experiment.load("maze"), make_env=lambda: maze.Maze(wide),
-                                   make_demos=lambda env, num, seed: maze.make_demos(num, seed, env.cfg))
+                                   make_demos=lambda env, num, seed, progress: maze.make_demos(num, seed, env.cfg, progress=progress))
         # no --iterations: the task's default number runs (and config.json saves it)
         task = dataclasses.replace(task, pretrain=dataclasses.replace(task.pretrain, steps=1500), iterations=24)
         args = runconfig.Args(method=("noaccel",), seeds=1, eval_every=12, eval_episodes=100, demos=40,
@@ -115,7 +115,7 @@ def test_physics_options_change_the_env_and_its_demos(tmp_path, monkeypatch):
     assert experiment.with_physics(lift_task) is lift_task
     seen = []
 
-    def fake_demos(env, num, seed):  # records the env it is given; demos of the env's sizes
+    def fake_demos(env, num, seed, progress):  # records the env it is given; demos of the env's sizes
         seen.append(env)
         return [{"obs": np.zeros((5, env.observation_size), np.float32),
                  "actions": np.zeros((5, env.action_size), np.float32)} for _ in range(num)]
