@@ -73,7 +73,8 @@ def merge(results: list[dict]) -> dict:
     reference = float(np.nanmean(noaccel)) if noaccel else float(results[0]["reference_time"])
     return {"task": results[0]["task"], "runs": runs, "reference_time": reference,
             "eval_episodes": results[0]["eval_episodes"],
-            "reference_path_length": results[0].get("reference_path_length"), "paper": paper_table(results[0]["task"], results[0].get("v"))}
+            "reference_path_length": results[0].get("reference_path_length"),
+            "paper": paper_table(results[0]["task"], results[0].get("v"))}
 
 
 def paper_table(task: str, v: float | None) -> tuple:
@@ -81,8 +82,10 @@ def paper_table(task: str, v: float | None) -> tuple:
     ``v`` (no Accel rows where it is unknown), none for other tasks."""
     if task not in experiment.NAMES:
         return ()
-    paper = experiment.load(task)
-    return paper.paper_rows(v) if v is not None else tuple(r for r in paper.paper if not r[0].startswith("accel("))
+    task_experiment = experiment.load(task)
+    if v is None:
+        return tuple(row for row in task_experiment.paper if not row[0].startswith("accel("))
+    return task_experiment.paper_rows(v)
 
 
 def table(merged: dict, goals: list[tuple[float, float]]) -> str:

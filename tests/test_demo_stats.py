@@ -40,9 +40,10 @@ def test_accelerated_replay_plays_the_recording_downsampled_from_its_reset():
     keys = jax.random.split(jax.random.key(0), 4)
     _, actions, success, _ = scripted.make_recorder(ReachEnv(), echo_plan, 30)(keys)
     replay = demo_stats.make_replay(ReachEnv(), 30)
-    assert not np.asarray(success).any() and not np.asarray(replay(keys, actions, 1.0)[0]).any()
-    played, grasp = replay(keys, actions, 2.0)
-    assert np.asarray(played).all() and grasp.shape == (4, 0)  # no grasp_offset given: none read
+    assert not np.asarray(success).any() and not np.asarray(replay(keys, actions, 1.0).success).any()
+    played = replay(keys, actions, 2.0)
+    assert np.asarray(played.success).all() and played.grasp.shape == (4, 0)  # no grasp_offset given: none read
+    assert played.reached.shape == (4, 0)  # nor phases
     assert scripted.reset_key(keys[1]).shape == keys[1].shape and not np.array_equal(
         jax.random.key_data(scripted.reset_key(keys[1])), jax.random.key_data(keys[1]))
 
@@ -77,9 +78,24 @@ def test_the_replay_reads_the_grasp_at_the_first_chunk_start_after_the_gripper_b
     keys = jax.random.split(jax.random.key(0), 2)
     _, actions, _, _ = scripted.make_recorder(GripEnv(), closing_plan, 30)(keys)
     replay = demo_stats.make_replay(GripEnv(), 30, lambda env, physics: physics.steps[None].astype(jnp.float32))
-    np.testing.assert_array_equal(replay(keys, actions, 1.0)[1], [[16.0], [16.0]])
-    np.testing.assert_array_equal(replay(keys, actions, 2.0)[1], [[8.0], [8.0]])
-    assert np.isnan(replay(keys, actions.at[:, :, 6].set(-1.0), 1.0)[1]).all()  # never closed: NaN
+    np.testing.assert_array_equal(replay(keys, actions, 1.0).grasp, [[16.0], [16.0]])
+    np.testing.assert_array_equal(replay(keys, actions, 2.0).grasp, [[8.0], [8.0]])
+    assert np.isnan(replay(keys, actions.at[:, :, 6].set(-1.0), 1.0).grasp).all()  # never closed: NaN
+
+
+def test_failed_replays_are_told_apart_by_the_phases_they_reached():
+    """A phase counts where some chunk start was in it: GripEnv's 'lifted' from step 8, 'over the goal' from step
+    24 (it never succeeds); replays of 1, 3 and 5 chunks end never lifted, lost on the way and over the goal."""
+    keys = jax.random.split(jax.random.key(0), 3)
+    _, actions, _, _ = scripted.make_recorder(GripEnv(), closing_plan, 30)(keys)
+    phases = lambda env, physics: jnp.stack([physics.steps >= 8, physics.steps >= 24])  # noqa: E731
+    for steps, ended in ((5, "never lifted"), (20, "lost on the way"), (40, "lost over the goal")):
+        played = demo_stats.make_replay(GripEnv(), steps, phases=phases)(keys, actions, 1.0)
+        failures = demo_stats.replay_failures(played)
+        assert failures == {name: float(name == ended) for name in failures}, steps
+    row = {"failures": failures, "grasp_offset": {"succeeded": {"x mm": 1.0, "turn deg": 2.0},
+                                                  "failed": {"x mm": 3.0, "turn deg": 4.0}}}
+    assert demo_stats.replay_cells(row) == "0.000 / 0.000 / 1.000 | x 1.0 / 3.0, turn 2.0 / 4.0"
 
 
 def test_demonstrator_options_replace_the_task_configs():
