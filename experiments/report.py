@@ -82,10 +82,7 @@ def paper_table(task: str, v: float | None) -> tuple:
     ``v`` (no Accel rows where it is unknown), none for other tasks."""
     if task not in experiment.NAMES:
         return ()
-    task_experiment = experiment.load(task)
-    if v is None:
-        return tuple(row for row in task_experiment.paper if not row[0].startswith("accel("))
-    return task_experiment.paper_rows(v)
+    return experiment.load(task).paper_rows(v)
 
 
 def table(merged: dict, goals: list[tuple[float, float]]) -> str:

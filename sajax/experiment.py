@@ -58,10 +58,10 @@ class Experiment:
     # succeed that fast
     smoke_env: tuple[tuple[str, Any], ...] = (("time_limit", 40),)
 
-    def paper_rows(self, v: float) -> tuple[tuple, ...]:
+    def paper_rows(self, v: float | None) -> tuple[tuple, ...]:
         """The paper's rows to set beside a run whose Accel plays at tempo ``v``: its Accel(v) rows as "accel"
-        (none where the paper ran no Accel(v)), every other method's as they are."""
-        accel = f"accel({v:g})"
+        (none where the paper ran no Accel(v), or ``v`` is unknown), every other method's as they are."""
+        accel = f"accel({v:g})" if v is not None else None
         return tuple(("accel", *row[1:]) if row[0] == accel else tuple(row) for row in self.paper
                      if not row[0].startswith("accel(") or row[0] == accel)
 
