@@ -96,7 +96,7 @@ def table(merged: dict, goals: list[tuple[float, float]]) -> str:
 
     lines = [f"# {merged['task']}: env steps (failed episodes) to first reach (success rate, speed-up)", "",
              f"Reference: pre-trained No-Accel execution time {merged['reference_time']:.2f} steps. "
-             "Mean over the seeds that reached the goal; [reached / seeds]; N/A when none did.", "",
+             "Mean ± 95 % CI over the seeds that reached the goal; [reached / seeds]; N/A when none did.", "",
              *report.steps_to_goal_table(merged["runs"], goals, merged["reference_time"], finals,
                                          ("final success", "final time", "final path efficiency")
                                          + (("final subtasks",) if subtasks else ()), merged["paper"])]

@@ -120,8 +120,8 @@ def summary_table(results: dict, goals: Sequence[tuple[float, float]]) -> str:
                         if subtasks else ""))
     lines += subtask_times_table(results)
     if goals:
-        lines += ["", "Env steps (failed episodes) to first reach (success, speed-up), mean over the seeds that "
-                  "reached it; [reached / seeds]:", "",
+        lines += ["", "Env steps (failed episodes) to first reach (success, speed-up), mean ± 95 % CI over the "
+                  "seeds that reached it; [reached / seeds]:", "",
                   *steps_to_goal_table({m: results["runs"][m] for m in results["methods"]}, goals,
                                        results["reference_time"], paper=results.get("paper", ()))]
     return "\n".join(lines) + "\n"
@@ -153,7 +153,7 @@ def steps_to_goal_table(runs: dict[str, list[dict]], goals: Sequence[tuple[float
                         extra: Callable[[list[dict]], list[str]] | None = None, extra_names: Sequence[str] = (),
                         paper: Sequence[Sequence] = ()) -> list[str]:
     """Markdown rows: per method (its seed records), env steps (failed episodes) to first reach each (success,
-    speed-up) goal, mean over the seeds that reached it, [reached / seeds], N/A where none did; beside each
+    speed-up) goal, mean ± 95 % CI over the seeds that reached it, [reached / seeds], N/A where none did; beside each
     goal the ``paper``'s (method, success, speed-up, env steps, failed episodes) where it has the goal;
     ``extra`` columns (``extra_names``) from the seed records."""
     papers = {(m, s, x): (steps, failed) for m, s, x, steps, failed in paper}
@@ -167,9 +167,10 @@ def steps_to_goal_table(runs: dict[str, list[dict]], goals: Sequence[tuple[float
             hits = [evaluate.steps_to_goal(seed["curve"], s, x, reference_time) for seed in seeds]
             reached = [h for h in hits if h is not None]
             if reached:
-                steps = np.mean([h["env_steps"] for h in reached])
+                steps, half = mean_ci([h["env_steps"] for h in reached])
                 failed = np.mean([h["failed_episodes"] for h in reached])
-                cells.append(f"{steps / 1e3:.1f}K ({failed:.0f}) [{len(reached)}/{len(hits)}]")
+                spread = f" ± {half / 1e3:.1f}K" if len(reached) > 1 else ""
+                cells.append(f"{steps / 1e3:.1f}K{spread} ({failed:.0f}) [{len(reached)}/{len(hits)}]")
             else:
                 cells.append(f"N/A [0/{len(hits)}]")
             if shown:

@@ -37,6 +37,12 @@ def test_table_from_two_runs(tmp_path):
     assert os.path.getsize(tmp_path / "out" / "curves.png") > 0 and (tmp_path / "out" / "report.md").exists()
 
 
+def test_steps_to_a_goal_carry_their_interval_over_the_seeds_that_reached_it():
+    seeds = [{"curve": [point(0, 0, 0.5, 20.0), point(t, 2 * i, 1.0, 9.0)]} for i, t in enumerate((1000, 3000))]
+    rows = report.steps_to_goal_table({"speedaug": seeds}, [(0.95, 2)], 20.0)
+    assert rows[-1] == "| speedaug | 2.0K ± 12.7K (1) [2/2] |"  # t(0.975, 1) x std 1414 / sqrt 2
+
+
 def test_table_from_an_unfinished_run(tmp_path):
     """A run killed mid fine-tuning has config.json and log.csv but no results.json: its evaluations still count."""
     run = tmp_path / "killed"
