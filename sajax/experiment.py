@@ -15,7 +15,7 @@ import hashlib
 import importlib
 import json
 import os
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from envs.core import Env
 from envs.kitchen import Kitchen
@@ -119,6 +119,43 @@ def with_env_config(experiment: Experiment, **fields: Any) -> Experiment:
         return type(env)(dataclasses.replace(env.cfg, **fields))
 
     return dataclasses.replace(experiment, make_env=make_env)
+
+
+def env_fields(experiment: Experiment, assignments: Sequence[str]) -> dict:
+    """The env config fields that ``--env FIELD=VALUE ...`` sets, each VALUE read as the type of the field's
+    value in the experiment's config: a number (``none`` unsets an optional one) or a flat tuple of numbers,
+    its items comma-separated (``demo_hover=0,0``). A field the config lacks is refused, and so are nested
+    values (the Panda's config, noise windows): this is for the task's own scalar and tuple options."""
+    cfg = experiment.make_env().cfg
+    fields = {}
+    for assignment in assignments:
+        name, sep, text = assignment.partition("=")
+        if not sep or not name:
+            raise InputError(f"--env {assignment!r}: give FIELD=VALUE, e.g. demo_hover=0,0")
+        if not hasattr(cfg, name):
+            raise InputError(f"--env {name}: not an option of {experiment.name}'s env ({type(cfg).__name__})")
+        fields[name] = _parsed(name, text, getattr(cfg, name))
+    return fields
+
+
+def _parsed(name: str, text: str, current: Any) -> Any:
+    """``text`` read as a value like ``current``."""
+    def scalar(text: str, like: Any) -> Any:
+        if like is None:  # an optional number, unset by default
+            return None if text.lower() == "none" else float(text)
+        if isinstance(like, (int, float)) and not isinstance(like, bool):
+            return type(like)(text)
+        raise ValueError("a value --env cannot set (nested)")
+
+    try:
+        if isinstance(current, tuple):
+            if any(isinstance(item, (tuple, list)) or dataclasses.is_dataclass(item) for item in current):
+                raise ValueError("a value --env cannot set (nested)")
+            like = current[0] if current else 0.0
+            return tuple(scalar(item.strip(), like) for item in text.split(","))
+        return scalar(text, current)
+    except ValueError as err:
+        raise InputError(f"--env {name}={text}: expected a value like {current!r} ({err})") from None
 
 
 def options_given(**values: Any) -> dict:

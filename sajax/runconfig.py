@@ -19,7 +19,7 @@ from sajax import dppo, io, parl, pretrain
 from sajax.baselines.demospeedup import DemoSpeedupConfig
 from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.errors import InputError
-from sajax.experiment import Experiment, default_demo_file, demos_at, has_robot, smoke_sized, with_physics
+from sajax.experiment import Experiment, default_demo_file, demos_at, env_fields, has_robot, smoke_sized, with_env_config, with_physics
 from sajax.policy import PolicySpec
 
 Method = Literal["speedaug", "noaccel", "accel", "demospeedup", "speedtuning"]
@@ -69,6 +69,9 @@ class Args:
     demo_file: str | None = None
     """your robomimic-layout HDF5 file; by default runs/demos/<task>_<fingerprint of the env config>.hdf5,
     generated when missing"""
+    env: tuple[str, ...] = ()
+    """env config fields to change, FIELD=VALUE (a tuple's items comma-separated), e.g. demo_hover=0,0: Can's
+    demonstrator without its hold above the can (its own demo file)"""
     timestep: float | None = None
     """robot tasks: the physics timestep in s (default robosuite's 0.002; it must divide the 0.05 s control
     step, which stays); a coarser one is faster; its demos are made under it (their own demo file)"""
@@ -220,12 +223,13 @@ class RunConfig:
 
 
 def resolve(experiment: Experiment, args: Args) -> RunConfig:
-    """The run of ``experiment`` under ``args``: its physics (``--timestep``, ``--max-contact-points``, ``--impl``,
-    auto resolved), the CPU sizes of ``--smoke``, the experiment's sizes where a flag is unset, the loop lengths
-    and the demo file it reads."""
+    """The run of ``experiment`` under ``args``: its env config fields (``--env``), its physics (``--timestep``,
+    ``--max-contact-points``, ``--impl``, auto resolved), the CPU sizes of ``--smoke``, the experiment's sizes
+    where a flag is unset, the loop lengths and the demo file it reads."""
     args.validate()
     if args.impl == "auto":
         args = dataclasses.replace(args, impl=resolved_impl(experiment, args))
+    experiment = with_env_config(experiment, **env_fields(experiment, args.env))
     experiment = with_physics(experiment, args.timestep, args.max_contact_points, args.impl,
                               most_envs_per_call(experiment, args))
     if args.smoke:

@@ -275,8 +275,28 @@ def test_smoke_size_builds_its_env_from_a_changed_config():
     assert task.make_env().time_limit == 400
 
 
+def test_env_option_sets_config_fields_typed_like_their_values():
+    """--env FIELD=VALUE changes the run's env config (and so its demo file), reading VALUE as the field's
+    type; a bad name, value or form is refused in one line."""
+    can = experiment.load("can")
+    config = runconfig.resolve(can, runconfig.Args(env=("demo_hover=0,0", "demo_drop_margin=0.07", "time_limit=300")))
+    cfg = config.env.config
+    assert cfg.demo_hover == (0.0, 0.0) and cfg.demo_drop_margin == 0.07 and cfg.time_limit == 300
+    assert isinstance(cfg.time_limit, int) and config.make_env().time_limit == 300
+    assert config.demo_file != runconfig.resolve(can, runconfig.Args()).demo_file
+    square = experiment.load("square")  # grasp_reach: None by default
+    assert experiment.env_fields(square, ["grasp_reach=0.054"]) == {"grasp_reach": 0.054}
+    assert experiment.env_fields(square, ["grasp_reach=none"]) == {"grasp_reach": None}
+    for bad, message in (("demo_hover", "give FIELD=VALUE"), ("hover=1,2", "not an option of can's env"),
+                         ("demo_hover=a,b", "expected a value like"), ("time_limit=1.5", "expected a value like"),
+                         ("panda=1", "nested"), ("demo_noise_windows=0,3", "nested")):
+        with pytest.raises(InputError, match=message):
+            runconfig.resolve(can, runconfig.Args(env=(bad,)))
+
+
 @pytest.mark.parametrize("name, flags", [("maze", {}), ("maze", {"algo": "parl", "policy": "flow"}), ("square", {"smoke": True}),
-                                         ("lift", {"timestep": 0.005, "max_contact_points": 16, "vmax": 2.5})])
+                                         ("lift", {"timestep": 0.005, "max_contact_points": 16, "vmax": 2.5}),
+                                         ("can", {"env": ("demo_hover=0,0",)})])
 def test_a_run_config_reads_back_as_it_was_written(tmp_path, name, flags):
     """config.json holds the whole run (env config included): what --resume reads back is what ran."""
     config = runconfig.resolve(experiment.load(name), runconfig.Args(out=str(tmp_path), **flags))
