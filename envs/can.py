@@ -46,13 +46,13 @@ class CanConfig:
     time_limit: int = 400
     # the demonstrator's DART noise (square.SquareConfig's): targets executed displaced by a smooth noise of
     # these stds (m, rad), the plan's recorded; between these pairs of demo_plan's waypoints
-    # (scripted.PICK_AND_PLACE: 0 the start, 2 the hand at its grasp, 5 the can lifted, 6 over the goal); (0, 0)
+    # (scripted.PICK_AND_PLACE: 0 the start, 3 the hand at its grasp, 6 the can lifted, 7 over the goal); (0, 0)
     # plays the plan as is. With the obs encoder, No-Accel's pre-trained success 0.929 -> 0.955 (4 seeds x 400
     # rollouts, docs/RESULTS.md)
     demo_noise: tuple[float, float] = (0.01, 0.17)
-    demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
+    demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 3),)
     # control steps (drawn in this range at speed 1, times the demo's pace) the demonstrator holds the can over
-    # the goal before lowering it (waypoint 7), as Square's demonstrator over the peg; (0, 0): no hold
+    # the goal before lowering it (waypoint 8), as Square's demonstrator over the peg; (0, 0): no hold
     demo_settle: tuple[float, float] = (0.0, 0.0)
     # m inside the goal quadrant's sides where the demonstrator drops the can: played faster, the hand lags its
     # target and cuts the carry's corner inward, and a can lowered near bin 2's dividers lands on one
@@ -65,6 +65,12 @@ class CanConfig:
     # gripper open, before closing it: played faster, the hand lags its descending target and the fingers would
     # close above the grasp; (0, 0): none, the close starts as the target arrives
     demo_dwell: tuple[float, float] = (0.0, 0.0)
+    # control steps (the same way) the demonstrator holds above the can before descending: played faster (what
+    # SpeedAug trains on), the hand arrives late over the can, overshoots it along x and closes off its centre,
+    # and the can slips out on the carry. With the hold the demos replayed at tempo 2 succeed in 0.96 instead of
+    # 0.83 and SpeedAug's pre-trained policies in 0.96 instead of 0.83 (4 seeds x 400 rollouts, No-Accel's
+    # unchanged at 0.95; docs/RESULTS.md), for demos about 15 steps longer; (0, 0): none
+    demo_hover: tuple[float, float] = (14.0, 16.0)
 
 
 def default_config() -> CanConfig:
@@ -119,8 +125,9 @@ def goal_box(env: Can) -> tuple[tuple[float, float], tuple[float, float]]:
 
 
 def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scripted.Plan:
-    """Above the can, down, wait there (``CanConfig.demo_dwell``), close, lift over the walls, carry to a point of
-    the goal quadrant, hold there (``CanConfig.demo_settle``), lower, open, leave: ``scripted.pick_and_place``.
+    """Above the can (a hold there, ``CanConfig.demo_hover``), down, wait there (``CanConfig.demo_dwell``), close,
+    lift over the walls, carry to a point of the goal quadrant, hold there (``CanConfig.demo_settle``), lower,
+    open, leave: ``scripted.pick_and_place``.
 
     About 116 steps at speed 1 (robomimic's proficient-human Can demos). The can is round: the grasp keeps
     the home orientation. Per demo: pace in [0.85, 1.2], segment durations and the drop point drawn.
@@ -132,7 +139,7 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     durations = scripted.segment_durations(keys[1], pace, low=(20.0, 12.0, close_low, 14.0, 30.0, 14.0, 7.0, 10.0),
                                            high=(26.0, 16.0, close_high, 18.0, 38.0, 18.0, 9.0, 12.0),
                                            min_steps=(0, 0, 4, 0, 0, 0, 3, 0))
-    hover = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
+    hover_height = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
     goal_low, goal_high = jnp.asarray(env.cfg.goal_low), jnp.asarray(env.cfg.goal_high)
     margin = env.cfg.demo_drop_margin
     drop_xy = jax.random.uniform(keys[3], (2,), jnp.float32, goal_low[:2] + margin, goal_high[:2] - margin)
@@ -140,7 +147,7 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     physics = state.physics
     can = env.object_pose(physics)[0]
     grasp = can + jnp.array([0.0, 0.0, GRASP_ABOVE_CENTRE])
-    above = grasp + jnp.array([0.0, 0.0, 1.0]) * hover
+    above = grasp + jnp.array([0.0, 0.0, 1.0]) * hover_height
     carry_z = env.cfg.wall_top + CAN_HALF_HEIGHT + 0.06  # the can's bottom clears the bin walls
     lifted = grasp.at[2].set(carry_z)
     over_goal = jnp.concatenate([drop_xy, jnp.array([carry_z])])
@@ -148,7 +155,8 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     left = dropped + jnp.array([0.0, 0.0, 0.08])
     start = env.robot.eef_pos(physics), scripted.same_hemisphere(env.robot.eef_quat(physics), home)
     return scripted.pick_and_place(key, pace, durations, start, above, grasp, lifted, over_goal, dropped, left,
-                                   grasp_quat=home, place_quat=home, dwell=env.cfg.demo_dwell, settle=env.cfg.demo_settle)
+                                   grasp_quat=home, place_quat=home, hover=env.cfg.demo_hover,
+                                   dwell=env.cfg.demo_dwell, settle=env.cfg.demo_settle)
 
 
 GRASP_OFFSET = ("x", "y", "up")

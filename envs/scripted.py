@@ -85,24 +85,28 @@ def arrivals(durations: jax.Array) -> jax.Array:
 
 
 # the waypoints of a pick-and-place plan (pick_and_place), in order: a noise window or a test names them by index
-PICK_AND_PLACE = ("start", "above", "at grasp", "dwelt", "closed", "lifted", "over goal", "settled", "lowered",
-                  "released", "left")
+PICK_AND_PLACE = ("start", "above", "hovered", "at grasp", "dwelt", "closed", "lifted", "over goal", "settled",
+                  "lowered", "released", "left")
 
 
 def pick_and_place(key: jax.Array, pace: jax.Array, durations: jax.Array, start: tuple[jax.Array, jax.Array],
                    above: jax.Array, grasp: jax.Array, lifted: jax.Array, over_goal: jax.Array, lowered: jax.Array,
                    left: jax.Array, *, grasp_quat: jax.Array, place_quat: jax.Array,
-                   dwell: tuple[float, float] = (0.0, 0.0), settle: tuple[float, float] = (0.0, 0.0)) -> Plan:
+                   hover: tuple[float, float] = (0.0, 0.0), dwell: tuple[float, float] = (0.0, 0.0),
+                   settle: tuple[float, float] = (0.0, 0.0)) -> Plan:
     """The plan of a pick-and-place demonstrator (Can's, Square's), waypoints ``PICK_AND_PLACE``: from ``start``
-    (position, orientation) above the object, down to the grasp, wait there open for a ``dwell`` (``hold``: the
-    hand catches up with its target), close, lift, carry over the goal, hold it there for a ``settle``, lower,
-    open, leave. ``durations`` (8,): the approach, descent, close, lift, carry, lowering, release and leaving;
-    the hand keeps ``grasp_quat`` until the can or nut is lifted and turns to ``place_quat`` on the carry."""
-    dwell_steps, settle_steps = hold(jax.random.fold_in(key, 2), pace, dwell), hold(jax.random.fold_in(key, 1), pace, settle)
-    durations = jnp.concatenate([durations[:2], dwell_steps[None], durations[2:5], settle_steps[None], durations[5:]])
-    pos = jnp.stack([start[0], above, grasp, grasp, grasp, lifted, over_goal, over_goal, lowered, lowered, left])
-    quat = jnp.stack([start[1]] + [grasp_quat] * 5 + [place_quat] * 5)
-    grip = jnp.array([-1.0, -1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
+    (position, orientation) above the object, hold there for a ``hover``, down to the grasp, wait there open for
+    a ``dwell``, close, lift, carry over the goal, hold it there for a ``settle``, lower, open, leave (each hold
+    a ``hold``: the hand catches up with its target). ``durations`` (8,): the approach, descent, close, lift,
+    carry, lowering, release and leaving; the hand keeps ``grasp_quat`` until the can or nut is lifted and
+    turns to ``place_quat`` on the carry."""
+    hover_steps, dwell_steps, settle_steps = (hold(jax.random.fold_in(key, salt), pace, steps)
+                                              for salt, steps in ((3, hover), (2, dwell), (1, settle)))
+    durations = jnp.concatenate([durations[:1], hover_steps[None], durations[1:2], dwell_steps[None], durations[2:5],
+                                 settle_steps[None], durations[5:]])
+    pos = jnp.stack([start[0], above, above, grasp, grasp, grasp, lifted, over_goal, over_goal, lowered, lowered, left])
+    quat = jnp.stack([start[1]] + [grasp_quat] * 6 + [place_quat] * 5)
+    grip = jnp.array([-1.0, -1.0, -1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
     return Plan(pos=pos, quat=quat, grip=grip, arrive=arrivals(durations))
 
 

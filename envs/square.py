@@ -56,16 +56,18 @@ class SquareConfig:
     # rollouts (docs/RESULTS.md); (0, 0) plays the plan as is
     demo_noise: tuple[float, float] = (0.01, 0.17)
     # where that noise runs: between these pairs of demo_plan's waypoints (scripted.PICK_AND_PLACE; 0 the start,
-    # 2 the hand at its grasp, 5 the nut lifted, 6 over the peg). By default up to the grasp only: the grasp and
+    # 3 the hand at its grasp, 6 the nut lifted, 7 over the peg). By default up to the grasp only: the grasp and
     # the placing need millimetres and degrees (with 1 cm and 10 deg of noise throughout, 102 of 220 demos succeeded)
-    demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 2),)
+    demo_noise_windows: tuple[tuple[int, int], ...] = ((0, 3),)
     # control steps (drawn in this range at speed 1, times the demo's pace) the demonstrator holds the nut over
-    # the peg before lowering it (waypoint 7), so that its swing from the carry dies down; (0, 0): no hold.
+    # the peg before lowering it (waypoint 8), so that its swing from the carry dies down; (0, 0): no hold.
     # Played twice as fast without it, 36 % of its placings succeed, with it 75 %; SpeedAug's pre-trained
     # policy succeeds in 0.88 of its rollouts instead of 0.69, none left holding the nut on the peg's top
     # (1 seed, 64 rollouts; docs/RESULTS.md)
     demo_settle: tuple[float, float] = (9.0, 12.0)
-    # control steps (the same way) the demonstrator waits at the grasp, gripper open, before closing it (can.CanConfig's)
+    # control steps (the same way) the demonstrator holds above the handle before descending, and waits at the
+    # grasp, gripper open, before closing it (can.CanConfig's)
+    demo_hover: tuple[float, float] = (0.0, 0.0)
     demo_dwell: tuple[float, float] = (0.0, 0.0)
 
 
@@ -154,8 +156,9 @@ def handle_axes(nut_yaw: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
               grasp_error: jax.Array | None = None) -> scripted.Plan:
-    """Handle, grasp (after a wait, ``SquareConfig.demo_dwell``), lift over the peg's top, carry the ring over the
-    peg (turned square to it), hold it there (``SquareConfig.demo_settle``), lower, open: ``scripted.pick_and_place``.
+    """Above the handle (a hold there, ``SquareConfig.demo_hover``), grasp (after a wait, ``SquareConfig.demo_dwell``),
+    lift over the peg's top, carry the ring over the peg (turned square to it), hold it there
+    (``SquareConfig.demo_settle``), lower, open: ``scripted.pick_and_place``.
 
     About 150 steps at speed 1 (robomimic's proficient-human Square demos: ~151). Per demo: an overall pace
     in [0.85, 1.2] and each segment's duration drawn; the gripper's closing and opening keep their physical
@@ -169,7 +172,7 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
     durations = scripted.segment_durations(keys[1], pace, low=(28.0, 18.0, 10.0, 20.0, 38.0, 24.0, 8.0, 6.0),
                                            high=(35.0, 23.0, 12.0, 25.0, 48.0, 30.0, 10.0, 8.0),
                                            min_steps=(0, 0, 4, 0, 0, 0, 3, 0))
-    hover = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
+    hover_height = jax.random.uniform(keys[2], (), jnp.float32, 0.06, 0.09)
     home = jnp.asarray(env.robot.home_quat)
     physics = state.physics
     nut_pos, nut_quat = env.object_pose(physics)
@@ -190,15 +193,15 @@ def demo_plan(env: Square, key: jax.Array, state: State, speed: float = 1.0,
     handle_over_peg = peg + reach * jnp.stack([jnp.cos(placed_yaw), jnp.sin(placed_yaw), 0.0])
     # the nut starts in the air and falls onto the table
     grasp = handle.at[2].set(env.cfg.table_height + GRASP_HEIGHT + error[2])
-    above = grasp + jnp.array([0.0, 0.0, 1.0]) * hover
+    above = grasp + jnp.array([0.0, 0.0, 1.0]) * hover_height
     carry_z = env.cfg.table_height + 0.2  # the peg's top is 0.13 above the table; the ring hangs below the hand
     lifted, over_peg = grasp.at[2].set(carry_z), handle_over_peg.at[2].set(carry_z)
     dropped = handle_over_peg.at[2].set(env.cfg.table_height + 0.035)  # the ring around the peg, near the table
     left = dropped + jnp.array([0.0, 0.0, 0.05])
     start = env.robot.eef_pos(physics), scripted.same_hemisphere(env.robot.eef_quat(physics), home)
     return scripted.pick_and_place(key, pace, durations, start, above, grasp, lifted, over_peg, dropped, left,
-                                   grasp_quat=grasp_quat, place_quat=place_quat, dwell=env.cfg.demo_dwell,
-                                   settle=env.cfg.demo_settle)
+                                   grasp_quat=grasp_quat, place_quat=place_quat, hover=env.cfg.demo_hover,
+                                   dwell=env.cfg.demo_dwell, settle=env.cfg.demo_settle)
 
 
 GRASP_OFFSET = ("along", "across", "up", "turn")

@@ -7,6 +7,7 @@
     python experiments/demo_stats.py --task kitchen --num 64 --speeds 1 2   # success: four subtasks done
     python experiments/demo_stats.py --task can --num 64 --speeds 1 --accel 1 2 3   # SpeedAug's training tempos
     python experiments/demo_stats.py --task can --num 64 --speeds 1 --accel 2 3 --demo-drop-margin 0.07
+    python experiments/demo_stats.py --task can --num 64 --speeds --accel 2 3 --demo-hover 8 10   # hold above the can
 
 Speed 3 plays the same motions three times faster (the gripper keeps its physical closing time): it shows
 that the demos are slow on purpose and a x3 speed-up is physically possible. ``--accel`` instead downsamples
@@ -59,6 +60,8 @@ class Args:
     """Square and Can: the demonstrator's DART noise stds (m, rad) instead of the task config's (0 0: none)"""
     demo_settle: tuple[float, float] | None = None
     """Square and Can: the demonstrator's hold over the goal before lowering, steps at speed 1 (0 0: none)"""
+    demo_hover: tuple[float, float] | None = None
+    """Square and Can: the demonstrator's hold above the object before descending, steps at speed 1 (0 0: none)"""
     demo_dwell: tuple[float, float] | None = None
     """Square and Can: the demonstrator's wait at the grasp before closing, steps at speed 1 (0 0: none)"""
     demo_drop_margin: float | None = None
@@ -75,8 +78,8 @@ def task_config(task: str, args: Args):
     margin, close), refused where the task's config lacks one."""
     physics = experiment.with_physics(experiment.load(task), args.timestep, args.max_contact_points)
     options = experiment.options_given(demo_noise=args.demo_noise, demo_settle=args.demo_settle,
-                                       demo_dwell=args.demo_dwell, demo_drop_margin=args.demo_drop_margin,
-                                       demo_close=args.demo_close)
+                                       demo_hover=args.demo_hover, demo_dwell=args.demo_dwell,
+                                       demo_drop_margin=args.demo_drop_margin, demo_close=args.demo_close)
     return experiment.with_env_config(physics, **options).make_env().cfg
 
 

@@ -86,10 +86,13 @@ class Args:
     recording the undisplaced ones (DART; the task config's demo_noise: 0.01 0.17 for both; 0 0: none)"""
     demo_noise_windows: tuple[int, ...] | None = None
     """Square and Can: where that noise runs, as pairs of demo_plan's waypoints (scripted.PICK_AND_PLACE; default
-    0 2: from the start to the grasp; 0 2 5 6 adds the carry, from the object lifted to over the goal)"""
+    0 3: from the start to the grasp; 0 3 6 7 adds the carry, from the object lifted to over the goal)"""
     demo_settle: tuple[float, float] | None = None
     """Square and Can: the demonstrator holds the object over the goal for this many steps (drawn, at speed 1)
     before lowering it (SquareConfig / CanConfig.demo_settle; Square's default 9 12, Can's 0 0: no hold)"""
+    demo_hover: tuple[float, float] | None = None
+    """Square and Can: the demonstrator holds above the object for this many steps (drawn, at speed 1) before
+    descending to the grasp (SquareConfig / CanConfig.demo_hover; default 0 0: no hold)"""
     demo_dwell: tuple[float, float] | None = None
     """Square and Can: the demonstrator waits at the grasp, gripper open, for this many steps (drawn, at speed 1)
     before closing it (SquareConfig / CanConfig.demo_dwell; default 0 0: no wait)"""
@@ -124,7 +127,8 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
         windows = tuple(zip(windows[::2], windows[1::2], strict=True))
     options = experiment.options_given(
         grasp_reach=args.grasp_reach, demo_noise=args.demo_noise, demo_noise_windows=windows,
-        demo_settle=args.demo_settle, demo_dwell=args.demo_dwell, demo_drop_margin=args.demo_drop_margin,
+        demo_settle=args.demo_settle, demo_hover=args.demo_hover, demo_dwell=args.demo_dwell,
+        demo_drop_margin=args.demo_drop_margin,
         demo_close=args.demo_close)
     # the changed config keys the demo file too
     return experiment.with_env_config(experiment.load(args.task), **(LEGACY_NUT if args.legacy_nut else {}), **options)

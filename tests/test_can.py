@@ -64,20 +64,23 @@ def test_scripted_demos_succeed(env):
 
 
 def test_demonstrator_holds_close_and_drop_margin(env, states):
-    """CanConfig.demo_dwell and demo_settle give the demonstrator's plan its wait at the grasp and its hold over
-    the goal (scripted.pick_and_place; none by default); demo_close sets how long the gripper closes;
-    demo_drop_margin keeps the drop point that far inside the goal quadrant."""
+    """CanConfig.demo_hover, demo_dwell and demo_settle give the demonstrator's plan its hold above the can, its
+    wait at the grasp and its hold over the goal (scripted.pick_and_place; only the first by default);
+    demo_close sets how long the gripper closes; demo_drop_margin keeps the drop point that far inside the goal
+    quadrant."""
     waypoint = scripted.PICK_AND_PLACE.index
     state = jax.tree.map(lambda x: x[0], states)
     key = jax.random.PRNGKey(3)
-    held = can.Can(dataclasses.replace(env.cfg, demo_dwell=(6.0, 6.0), demo_settle=(10.0, 10.0),
+    assert env.cfg.demo_hover == (14.0, 16.0) and env.cfg.demo_dwell == env.cfg.demo_settle == (0.0, 0.0)
+    bare = can.Can(dataclasses.replace(env.cfg, demo_hover=(0.0, 0.0)))
+    held = can.Can(dataclasses.replace(env.cfg, demo_hover=(4.0, 4.0), demo_dwell=(6.0, 6.0), demo_settle=(10.0, 10.0),
                                        demo_drop_margin=0.07))
-    plan, plan_held = can.demo_plan(env, key, state), can.demo_plan(held, key, state)
-    for name, steps in (("dwelt", 6.0), ("settled", 10.0)):
+    plan, plan_held = can.demo_plan(bare, key, state), can.demo_plan(held, key, state)
+    for name, steps in (("hovered", 4.0), ("dwelt", 6.0), ("settled", 10.0)):
         assert float(plan.arrive[waypoint(name)] - plan.arrive[waypoint(name) - 1]) == 0.0
         hold = float(plan_held.arrive[waypoint(name)] - plan_held.arrive[waypoint(name) - 1])
         assert 0.85 * steps <= hold <= 1.2 * steps  # times the pace
-    slow = can.demo_plan(can.Can(dataclasses.replace(env.cfg, demo_close=(20.0, 20.0))), key, state)
+    slow = can.demo_plan(can.Can(dataclasses.replace(bare.cfg, demo_close=(20.0, 20.0))), key, state)
     closing = float(slow.arrive[waypoint("closed")] - slow.arrive[waypoint("dwelt")])
     assert 17.0 <= closing <= 24.0 and closing > float(plan.arrive[waypoint("closed")] - plan.arrive[waypoint("dwelt")])
     drop = np.asarray(plan_held.pos[waypoint("lowered"), :2])

@@ -100,7 +100,8 @@ def test_failed_replays_are_told_apart_by_the_phases_they_reached():
 
 def test_demonstrator_options_replace_the_task_configs():
     held = demo_stats.task_config("can", demo_stats.Args(demo_settle=(9.0, 12.0), demo_drop_margin=0.07,
-                                                         demo_dwell=(6.0, 8.0)))
+                                                         demo_dwell=(6.0, 8.0), demo_hover=(8.0, 10.0)))
     assert held.demo_settle == (9.0, 12.0) and held.demo_drop_margin == 0.07 and held.demo_dwell == (6.0, 8.0)
+    assert held.demo_hover == (8.0, 10.0)
     with pytest.raises(InputError, match="demo_drop_margin: not an option of square's env"):
         demo_stats.task_config("square", demo_stats.Args(demo_drop_margin=0.07))

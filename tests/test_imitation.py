@@ -82,9 +82,10 @@ def test_scene_options_change_the_env_and_its_demo_file():
     assert unheld.make_env().cfg.demo_settle == (0.0, 0.0) and env.cfg.demo_settle == (9.0, 12.0)
     assert experiment.default_demo_file(unheld, unheld.make_env()) != experiment.default_demo_file(default, env)
     held = imitation.chosen_experiment(imitation.Args(task="can", demo_settle=(9.0, 12.0), demo_drop_margin=0.07,
-                                                      demo_close=(14.0, 16.0), demo_dwell=(6.0, 8.0))).make_env().cfg
+                                                      demo_close=(14.0, 16.0), demo_dwell=(6.0, 8.0),
+                                                      demo_hover=(8.0, 10.0))).make_env().cfg
     assert held.demo_settle == (9.0, 12.0) and held.demo_drop_margin == 0.07 and held.demo_close == (14.0, 16.0)
-    assert held.demo_dwell == (6.0, 8.0)
+    assert held.demo_dwell == (6.0, 8.0) and held.demo_hover == (8.0, 10.0)
     for can_only in ({"demo_drop_margin": 0.07}, {"demo_close": (14.0, 16.0)}):
         with pytest.raises(InputError, match="not an option of square's env"):
             imitation.chosen_experiment(imitation.Args(**can_only))

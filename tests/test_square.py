@@ -13,6 +13,8 @@ import sajax  # noqa: F401
 from envs import panda, rotations, scripted, square
 from experiments import square_stages
 
+GRASP = scripted.PICK_AND_PLACE.index("at grasp")  # the demonstrator's plan's waypoint at its grasp
+
 NUM = 4
 
 
@@ -134,11 +136,11 @@ def test_the_demonstrator_grasps_the_handle_clear_of_the_ring(env, states):
     nut_pos, nut_quat = env.object_pose(state.physics)
     yaw = rotations.yaw_of(nut_quat)
     along, across = np.array([np.cos(yaw), np.sin(yaw)]), np.array([-np.sin(yaw), np.cos(yaw)])
-    np.testing.assert_allclose(plan.pos[2, :2] - nut_pos[:2], reach * along, atol=1e-6)
+    np.testing.assert_allclose(plan.pos[GRASP, :2] - nut_pos[:2], reach * along, atol=1e-6)
     # square_stages.py --grasp-errors: the grasp displaced and turned as asked, the rest of the plan kept
     displaced = square.demo_plan(env, jax.random.key(0), state, grasp_error=jnp.array([0.01, 0.002, 0.003, 0.1]))
-    np.testing.assert_allclose(displaced.pos[2] - plan.pos[2], [*(0.01 * along + 0.002 * across), 0.003], atol=1e-6)
-    turn = rotations.quat_mul(displaced.quat[2], rotations.quat_conj(plan.quat[2]))
+    np.testing.assert_allclose(displaced.pos[GRASP] - plan.pos[GRASP], [*(0.01 * along + 0.002 * across), 0.003], atol=1e-6)
+    turn = rotations.quat_mul(displaced.quat[GRASP], rotations.quat_conj(plan.quat[GRASP]))
     assert np.isclose(abs(float(rotations.yaw_of(turn))), 0.1, atol=1e-5)
     over_peg = scripted.PICK_AND_PLACE.index("over goal")
     np.testing.assert_allclose(displaced.pos[over_peg:], plan.pos[over_peg:], atol=1e-6)  # carried to the peg as planned
@@ -171,10 +173,10 @@ def test_grasp_offset_reads_back_the_demonstrators_grasp_error(env, states):
     state = jax.tree.map(lambda x: x[0], states)
     error = jnp.array([0.01, -0.002, 0.003, 0.1])
     plan = square.demo_plan(env, jax.random.key(0), state, grasp_error=error)
-    offset = square.grasp_offset(env, with_hand_at(env, state.physics, plan.pos[2], plan.quat[2]))
+    offset = square.grasp_offset(env, with_hand_at(env, state.physics, plan.pos[GRASP], plan.quat[GRASP]))
     np.testing.assert_allclose(offset, error, atol=1e-5)
-    half_turned = rotations.quat_mul(rotations.yaw_quat(jnp.pi), plan.quat[2])
-    np.testing.assert_allclose(square.grasp_offset(env, with_hand_at(env, state.physics, plan.pos[2], half_turned)),
+    half_turned = rotations.quat_mul(rotations.yaw_quat(jnp.pi), plan.quat[GRASP])
+    np.testing.assert_allclose(square.grasp_offset(env, with_hand_at(env, state.physics, plan.pos[GRASP], half_turned)),
                                error, atol=1e-5)
 
 
