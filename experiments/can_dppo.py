@@ -5,7 +5,8 @@
     python experiments/can_dppo.py --denoiser unet                 # the paper's U-Net ([40, 80] channels)
 
 The first run writes 200 scripted demos to runs/demos/can_<fingerprint>.hdf5 (envs/can.py: demo_plan,
-executed with DART noise up to the grasp: CanConfig.demo_noise).
+executed with DART noise up to the grasp, CanConfig.demo_noise, and holding above the can before the
+descent, CanConfig.demo_hover; --env demo_hover=0,0 drops the hold).
 Outputs under --out: results.json, log.csv, curves.png, summary.md, config.json.
 """
 
@@ -24,8 +25,9 @@ EXPERIMENT = Experiment(
     obs_keys=panda.OBS_KEYS,
     obs_splits=can.OBS_SPLITS,
     # The paper's horizons; an MLP denoiser with an obs encoder, as in DPPO's robomimic configs (--denoiser unet:
-    # the paper's U-Net). With the encoder and the demos' DART noise, No-Accel's pre-trained policies succeed in
-    # 0.955 of their rollouts (0.929 without either), SpeedAug's in 0.826 (4 seeds x 400 rollouts; docs/RESULTS.md).
+    # the paper's U-Net). With the encoder, the demos' DART noise and their hold above the can, No-Accel's
+    # pre-trained policies succeed in 0.953 of their rollouts, SpeedAug's in 0.961 (4 seeds x 400 rollouts;
+    # docs/RESULTS.md).
     policy=PolicySpec(obs_dim=23, action_dim=7, horizon=16, exec_horizon=8, denoiser="mlp", mlp_hidden=(512, 512, 512),
                       mlp_obs_dims=(512, 64)),
     pretrain=pretrain.PretrainConfig(steps=100_000, lr=3e-4, lr_final=1e-5),
