@@ -129,8 +129,9 @@ def demo_plan(env: Can, key: jax.Array, state: State, speed: float = 1.0) -> scr
     lift over the walls, carry to a point of the goal quadrant, hold there (``CanConfig.demo_settle``), lower,
     open, leave: ``scripted.pick_and_place``.
 
-    About 116 steps at speed 1 (robomimic's proficient-human Can demos). The can is round: the grasp keeps
-    the home orientation. Per demo: pace in [0.85, 1.2], segment durations and the drop point drawn.
+    About 145 steps at speed 1 (robomimic's proficient-human Can demos: about 116; the hold above the can adds
+    15). The can is round: the grasp keeps the home orientation. Per demo: pace in [0.85, 1.2], segment
+    durations and the drop point drawn.
     """
     keys = jax.random.split(key, 4)
     pace = scripted.pace(keys[0], speed)

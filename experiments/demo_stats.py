@@ -7,7 +7,7 @@
     python experiments/demo_stats.py --task kitchen --num 64 --speeds 1 2   # success: four subtasks done
     python experiments/demo_stats.py --task can --num 64 --speeds 1 --accel 1 2 3   # SpeedAug's training tempos
     python experiments/demo_stats.py --task can --num 64 --speeds 1 --accel 2 3 --demo-drop-margin 0.07
-    python experiments/demo_stats.py --task can --num 64 --speeds --accel 2 3 --demo-hover 8 10   # hold above the can
+    python experiments/demo_stats.py --task can --num 64 --speeds --accel 2 3 --demo-hover 0 0   # no hold above the can
 
 Speed 3 plays the same motions three times faster (the gripper keeps its physical closing time): it shows
 that the demos are slow on purpose and a x3 speed-up is physically possible. ``--accel`` instead downsamples
@@ -61,7 +61,8 @@ class Args:
     demo_settle: tuple[float, float] | None = None
     """Square and Can: the demonstrator's hold over the goal before lowering, steps at speed 1 (0 0: none)"""
     demo_hover: tuple[float, float] | None = None
-    """Square and Can: the demonstrator's hold above the object before descending, steps at speed 1 (0 0: none)"""
+    """Square and Can: the demonstrator's hold above the object before descending, steps at speed 1 (Can's
+    default 14 16; 0 0: none)"""
     demo_dwell: tuple[float, float] | None = None
     """Square and Can: the demonstrator's wait at the grasp before closing, steps at speed 1 (0 0: none)"""
     demo_drop_margin: float | None = None

@@ -92,7 +92,7 @@ class Args:
     before lowering it (SquareConfig / CanConfig.demo_settle; Square's default 9 12, Can's 0 0: no hold)"""
     demo_hover: tuple[float, float] | None = None
     """Square and Can: the demonstrator holds above the object for this many steps (drawn, at speed 1) before
-    descending to the grasp (SquareConfig / CanConfig.demo_hover; default 0 0: no hold)"""
+    descending to the grasp (SquareConfig / CanConfig.demo_hover; Can's default 14 16, Square's 0 0: no hold)"""
     demo_dwell: tuple[float, float] | None = None
     """Square and Can: the demonstrator waits at the grasp, gripper open, for this many steps (drawn, at speed 1)
     before closing it (SquareConfig / CanConfig.demo_dwell; default 0 0: no wait)"""
@@ -128,8 +128,7 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
     options = experiment.options_given(
         grasp_reach=args.grasp_reach, demo_noise=args.demo_noise, demo_noise_windows=windows,
         demo_settle=args.demo_settle, demo_hover=args.demo_hover, demo_dwell=args.demo_dwell,
-        demo_drop_margin=args.demo_drop_margin,
-        demo_close=args.demo_close)
+        demo_drop_margin=args.demo_drop_margin, demo_close=args.demo_close)
     # the changed config keys the demo file too
     return experiment.with_env_config(experiment.load(args.task), **(LEGACY_NUT if args.legacy_nut else {}), **options)
 

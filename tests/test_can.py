@@ -58,7 +58,7 @@ def test_scripted_demos_succeed(env):
     demos, stats = scripted.make_demos(env, functools.partial(can.demo_plan, env), 6, seed=0, max_steps=can.DEMO_MAX_STEPS, batch=6,
                                        progress=False)
     assert stats["success_rate"] >= 0.8, stats
-    assert 90 <= stats["mean_length"] <= 150, stats  # robomimic's proficient-human Can demos: ~116 steps
+    assert 100 <= stats["mean_length"] <= 165, stats  # robomimic's proficient-human Can demos: ~116 steps, + the hold
     for demo in demos:
         assert np.abs(np.diff(demo["actions"][:, :6], axis=0)).max() < 0.3
 
