@@ -15,11 +15,11 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # Compiling dominates the suite and mostly keeps one core busy, so it runs in two pytest workers (one per CI
-# core): 10 min 15 s on a fresh clone (fresh compilation cache) on the 2-core CPU (2026-12-22, 196 tests);
+# core): 32 min on a fresh clone (fresh compilation cache) on the 2-core CPU (2026-12-22, 201 tests);
 # --dist loadfile keeps a file's shared fixtures on one worker, and --no-loadscope-reorder hands the files out
-# longest first (tests/conftest.py orders them).
+# longest first (tests/conftest.py orders them). --durations lists the slowest tests, where time goes.
 TEST_WORKERS ?= 2
-PYTEST := $(PY) -m pytest -q tests -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
+PYTEST := $(PY) -m pytest -q tests -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder --durations=25
 
 # Lift's and the kitchen's end-to-end runs (marked extended, with the kitchen's physics tests) go through the pipeline
 # that Square's covers: only make smoke runs them (the kitchen's 46 min on the idle 2-core CPU).
