@@ -124,17 +124,18 @@ def with_env_config(experiment: Experiment, **fields: Any) -> Experiment:
 def env_fields(experiment: Experiment, assignments: Sequence[str]) -> dict:
     """The env config fields that ``--env FIELD=VALUE ...`` sets, each VALUE read as the type of the field's
     value in the experiment's config: a number (``none`` unsets an optional one) or a flat tuple of numbers,
-    its items comma-separated (``demo_hover=0,0``). A field the config lacks is refused, and so are nested
-    values (the Panda's config, noise windows): this is for the task's own scalar and tuple options."""
+    its items comma-separated (``demo_hover=0,0``). Nested values (the Panda's config, noise windows) are
+    refused: this is for the task's own scalar and tuple options. A name the config lacks passes through as
+    text, for ``with_env_config`` to refuse."""
+    if not assignments:
+        return {}  # no env to build
     cfg = experiment.make_env().cfg
     fields = {}
     for assignment in assignments:
         name, sep, text = assignment.partition("=")
         if not sep or not name:
             raise InputError(f"--env {assignment!r}: give FIELD=VALUE, e.g. demo_hover=0,0")
-        if not hasattr(cfg, name):
-            raise InputError(f"--env {name}: not an option of {experiment.name}'s env ({type(cfg).__name__})")
-        fields[name] = _parsed(name, text, getattr(cfg, name))
+        fields[name] = _parsed(name, text, getattr(cfg, name)) if hasattr(cfg, name) else text
     return fields
 
 
@@ -148,9 +149,7 @@ def _parsed(name: str, text: str, current: Any) -> Any:
         raise ValueError("a value --env cannot set (nested)")
 
     try:
-        if isinstance(current, tuple):
-            if any(isinstance(item, (tuple, list)) or dataclasses.is_dataclass(item) for item in current):
-                raise ValueError("a value --env cannot set (nested)")
+        if isinstance(current, tuple):  # items like its first: a tuple of tuples is refused there, as nested
             like = current[0] if current else 0.0
             return tuple(scalar(item.strip(), like) for item in text.split(","))
         return scalar(text, current)
