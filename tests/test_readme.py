@@ -12,7 +12,7 @@ README = pathlib.Path(__file__).resolve().parents[1] / "README.md"
 SMALLER = {
     "maze.make_demos(100, seed=0)": "maze.make_demos(6, seed=0, progress=False)",
     "PretrainConfig(steps=3000, lr=1e-3)": "PretrainConfig(steps=100, steps_per_call=50, lr=1e-3)",
-    "range(3000 // 500)": "range(2)",
+    "jnp.ones(2), v_hi)": "jnp.ones(2), v_hi, progress=False)",
     "dppo.DPPOConfig()": "dppo.DPPOConfig(num_envs=8, steps_per_iter=2, epochs=1, minibatch_size=40)",
     "range(50)": "range(1)",
     "f, a, k, 400)": "f, a, k, 8)",
