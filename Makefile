@@ -33,7 +33,7 @@ test-unit: install
 smoke: install
 	$(PYTEST) -m "slow or extended"
 
-# The default experiment: SpeedAug vs No-Accel on the 2-D maze, CPU-sized (about 12 min on 2 cores, install included).
+# The default experiment: SpeedAug vs No-Accel on the 2-D maze, CPU-sized (about 9 min on 2 cores, install included).
 RUN_OUT ?= runs/maze-$(shell date +%Y%m%d-%H%M%S)
 run: install
 	$(PY) experiments/maze_dppo.py --method speedaug noaccel --seeds 2 --iterations 50 --eval-every 10 --out $(RUN_OUT)
