@@ -43,7 +43,7 @@ REPLAYABLE = ("lift", "can", "square")  # Panda plans of absolute poses: their r
 
 
 @dataclasses.dataclass(frozen=True)
-class Args:
+class Args(experiment.DemonstratorOptions):
     task: tuple[Literal["lift", "can", "square", "kitchen"], ...] = ("lift",)
     """the tasks whose demonstrator runs"""
     num: int = 200
@@ -56,19 +56,6 @@ class Args:
     """physics timestep in s (PandaConfig.at_timestep; the Panda tasks only)"""
     max_contact_points: int | None = None
     """MJX's contact cap per condim group"""
-    demo_noise: tuple[float, float] | None = None
-    """Square and Can: the demonstrator's DART noise stds (m, rad) instead of the task config's (0 0: none)"""
-    demo_settle: tuple[float, float] | None = None
-    """Square and Can: the demonstrator's hold over the goal before lowering, steps at speed 1 (0 0: none)"""
-    demo_hover: tuple[float, float] | None = None
-    """Square and Can: the demonstrator's hold above the object before descending, steps at speed 1 (Can's
-    default 14 16; 0 0: none)"""
-    demo_dwell: tuple[float, float] | None = None
-    """Square and Can: the demonstrator's wait at the grasp before closing, steps at speed 1 (0 0: none)"""
-    demo_drop_margin: float | None = None
-    """Can: how far inside the goal quadrant's sides the demonstrator drops the can (m)"""
-    demo_close: tuple[float, float] | None = None
-    """Can: the steps the demonstrator takes to close the gripper on the can, at speed 1 (default 8 10)"""
     out: str | None = None
     """a JSON file for the rows"""
 
@@ -78,10 +65,7 @@ def task_config(task: str, args: Args):
     (the experiments' own --timestep / --max-contact-points) and demonstrator options (DART noise, holds, drop
     margin, close), refused where the task's config lacks one."""
     physics = experiment.with_physics(experiment.load(task), args.timestep, args.max_contact_points)
-    options = experiment.options_given(demo_noise=args.demo_noise, demo_settle=args.demo_settle,
-                                       demo_hover=args.demo_hover, demo_dwell=args.demo_dwell,
-                                       demo_drop_margin=args.demo_drop_margin, demo_close=args.demo_close)
-    return experiment.with_env_config(physics, **options).make_env().cfg
+    return experiment.with_env_config(physics, **args.demonstrator_fields()).make_env().cfg
 
 
 REPLAY_CHUNK = 8  # steps between the replay's readings of the hand: a policy's executed chunk (imitation.py's)

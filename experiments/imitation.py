@@ -47,7 +47,7 @@ YAW_BINS = 12
 
 
 @dataclasses.dataclass(frozen=True)
-class Args:
+class Args(experiment.DemonstratorOptions):
     task: Literal["lift", "can", "square"] = "square"
     """the experiment whose env, demos and policy are used (experiments/<task>_dppo.py)"""
     method: tuple[Literal["speedaug", "noaccel", "accel"], ...] = ("speedaug", "noaccel")
@@ -81,25 +81,9 @@ class Args:
     grasp_reach: float | None = None
     """Square only: where the demonstrator closes on the handle, m from the nut's centre (default: the middle
     of the handle's part outside the ring, 0.0615; 0.054: the handle's centre)"""
-    demo_noise: tuple[float, float] | None = None
-    """Square and Can: the demonstrator executes its targets displaced by a smooth noise of these stds (m, rad),
-    recording the undisplaced ones (DART; the task config's demo_noise: 0.01 0.17 for both; 0 0: none)"""
     demo_noise_windows: tuple[int, ...] | None = None
     """Square and Can: where that noise runs, as pairs of demo_plan's waypoints (scripted.PICK_AND_PLACE; default
     0 3: from the start to the grasp; 0 3 6 7 adds the carry, from the object lifted to over the goal)"""
-    demo_settle: tuple[float, float] | None = None
-    """Square and Can: the demonstrator holds the object over the goal for this many steps (drawn, at speed 1)
-    before lowering it (SquareConfig / CanConfig.demo_settle; Square's default 9 12, Can's 0 0: no hold)"""
-    demo_hover: tuple[float, float] | None = None
-    """Square and Can: the demonstrator holds above the object for this many steps (drawn, at speed 1) before
-    descending to the grasp (SquareConfig / CanConfig.demo_hover; Can's default 14 16, Square's 0 0: no hold)"""
-    demo_dwell: tuple[float, float] | None = None
-    """Square and Can: the demonstrator waits at the grasp, gripper open, for this many steps (drawn, at speed 1)
-    before closing it (SquareConfig / CanConfig.demo_dwell; default 0 0: no wait)"""
-    demo_drop_margin: float | None = None
-    """Can only: how far inside the goal quadrant's sides the demonstrator drops the can (m; default 0.04)"""
-    demo_close: tuple[float, float] | None = None
-    """Can only: the steps the demonstrator takes to close the gripper on the can, at speed 1 (default 8 10)"""
     demos: int | None = None
     """demos to generate when the demo file is missing (the experiment's if unset)"""
     demo_file: str | None = None
@@ -125,10 +109,8 @@ def chosen_experiment(args: Args) -> experiment.Experiment:
         if len(windows) % 2:
             raise InputError(f"--demo-noise-windows takes pairs of waypoints, got {len(windows)} numbers")
         windows = tuple(zip(windows[::2], windows[1::2], strict=True))
-    options = experiment.options_given(
-        grasp_reach=args.grasp_reach, demo_noise=args.demo_noise, demo_noise_windows=windows,
-        demo_settle=args.demo_settle, demo_hover=args.demo_hover, demo_dwell=args.demo_dwell,
-        demo_drop_margin=args.demo_drop_margin, demo_close=args.demo_close)
+    options = {**args.demonstrator_fields(),
+               **experiment.options_given(grasp_reach=args.grasp_reach, demo_noise_windows=windows)}
     # the changed config keys the demo file too
     return experiment.with_env_config(experiment.load(args.task), **(LEGACY_NUT if args.legacy_nut else {}), **options)
 

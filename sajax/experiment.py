@@ -164,6 +164,33 @@ def options_given(**values: Any) -> dict:
             for name, value in values.items() if value is not None}
 
 
+@dataclasses.dataclass(frozen=True)
+class DemonstratorOptions:
+    """The scripted pick-and-place demonstrator's options (Square's and Can's ``demo_*`` config fields), as the
+    command-line flags of the scripts that study it (experiments/imitation.py, demo_stats.py); unset: the task's."""
+
+    demo_noise: tuple[float, float] | None = None
+    """Square and Can: the demonstrator executes its targets displaced by a smooth noise of these stds (m, rad),
+    recording the undisplaced ones (DART; the task config's demo_noise: 0.01 0.17 for both; 0 0: none)"""
+    demo_settle: tuple[float, float] | None = None
+    """Square and Can: the demonstrator holds the object over the goal for this many steps (drawn, at speed 1)
+    before lowering it (SquareConfig / CanConfig.demo_settle; Square's default 9 12, Can's 0 0: no hold)"""
+    demo_hover: tuple[float, float] | None = None
+    """Square and Can: the demonstrator holds above the object for this many steps (drawn, at speed 1) before
+    descending to the grasp (SquareConfig / CanConfig.demo_hover; Can's default 14 16, Square's 0 0: no hold)"""
+    demo_dwell: tuple[float, float] | None = None
+    """Square and Can: the demonstrator waits at the grasp, gripper open, for this many steps (drawn, at speed 1)
+    before closing it (SquareConfig / CanConfig.demo_dwell; default 0 0: no wait)"""
+    demo_drop_margin: float | None = None
+    """Can only: how far inside the goal quadrant's sides the demonstrator drops the can (m; default 0.04)"""
+    demo_close: tuple[float, float] | None = None
+    """Can only: the steps the demonstrator takes to close the gripper on the can, at speed 1 (default 8 10)"""
+
+    def demonstrator_fields(self) -> dict:
+        """The options given, as ``with_env_config`` fields."""
+        return options_given(**{f.name: getattr(self, f.name) for f in dataclasses.fields(DemonstratorOptions)})
+
+
 def smoke_sized(experiment: Experiment) -> Experiment:
     """A CPU-sized copy of ``experiment`` (``--smoke``): what runs is the same code, only smaller."""
     return dataclasses.replace(
