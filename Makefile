@@ -15,8 +15,9 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # Compiling dominates the suite and mostly keeps one core busy, so it runs in two pytest workers (one per CI
-# core): 11-14 min from an empty compilation cache on the 2-core CPU (2026-12-24, 201 tests; 14 with Warp's kernel
-# cache, ~/.cache/warp, empty too, as on a fresh machine: Warp's CPU kernels for tests/test_backends.py);
+# core): 11-14 min from an empty compilation cache on the 2-core CPU (2026-12-24, 201 tests; 12 min 43 s in .ci/run
+# on a fresh clone with Warp's kernel cache, ~/.cache/warp, empty too, as on a fresh machine: tests/test_backends.py
+# then compiles Warp's CPU kernels, about a minute);
 # --dist loadfile keeps a file's shared fixtures on one worker, and --no-loadscope-reorder hands the files out
 # longest first (tests/conftest.py orders them). --durations lists the slowest tests, where time goes.
 TEST_WORKERS ?= 2
