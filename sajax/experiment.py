@@ -132,21 +132,58 @@ def env_fields(experiment: Experiment, assignments: Sequence[str]) -> dict:
     cfg = experiment.make_env().cfg
     fields = {}
     for assignment in assignments:
-        name, sep, text = assignment.partition("=")
-        if not sep or not name:
-            raise InputError(f"--env {assignment!r}: give FIELD=VALUE, e.g. demo_hover=0,0")
-        fields[name] = _parsed(name, text, getattr(cfg, name)) if hasattr(cfg, name) else text
+        name, text = _split(assignment, "--env", "demo_hover=0,0")
+        fields[name] = _parsed("--env", name, text, getattr(cfg, name)) if hasattr(cfg, name) else text
     return fields
 
 
-def _parsed(name: str, text: str, current: Any) -> Any:
+def with_assignments(cfg: Any, assignments: Sequence[str], flag: str) -> Any:
+    """``cfg`` (a frozen dataclass) with ``flag``'s FIELD=VALUE assignments applied, each VALUE read like the
+    field's value (as in ``env_fields``; ``true`` / ``false`` for a bool); FIELD may name a field of a nested
+    config, e.g. ``loss.clip_max`` of a DPPOConfig. A name the config lacks is refused in one line, with the
+    names it has."""
+    for assignment in assignments:
+        name, text = _split(assignment, flag, "steps_per_iter=24")
+        cfg = _assigned(cfg, name.split("."), text, flag, name)
+    return cfg
+
+
+def _assigned(cfg: Any, path: list[str], text: str, flag: str, name: str) -> Any:
+    names = [field.name for field in dataclasses.fields(cfg)]
+    if path[0] not in names:
+        raise InputError(f"{flag} {name}: {type(cfg).__name__} has no field {path[0]!r} (it has {', '.join(names)})")
+    current = getattr(cfg, path[0])
+    if len(path) > 1:
+        if not dataclasses.is_dataclass(current):
+            raise InputError(f"{flag} {name}: {path[0]!r} is a value, not a config with fields")
+        value = _assigned(current, path[1:], text, flag, name)
+    elif dataclasses.is_dataclass(current):
+        fields = ", ".join(f"{path[0]}.{field.name}" for field in dataclasses.fields(current))
+        raise InputError(f"{flag} {name}: a config, set its fields instead ({fields})")
+    else:
+        value = _parsed(flag, name, text, current)
+    return dataclasses.replace(cfg, **{path[0]: value})
+
+
+def _split(assignment: str, flag: str, example: str) -> tuple[str, str]:
+    name, sep, text = assignment.partition("=")
+    if not sep or not name:
+        raise InputError(f"{flag} {assignment!r}: give FIELD=VALUE, e.g. {example}")
+    return name, text
+
+
+def _parsed(flag: str, name: str, text: str, current: Any) -> Any:
     """``text`` read as a value like ``current``."""
     def scalar(text: str, like: Any) -> Any:
         if like is None:  # an optional number, unset by default
             return None if text.lower() == "none" else float(text)
-        if isinstance(like, (int, float)) and not isinstance(like, bool):
+        if isinstance(like, bool):
+            if text.lower() not in ("true", "false"):
+                raise ValueError("true or false")
+            return text.lower() == "true"
+        if isinstance(like, (int, float)):
             return type(like)(text)
-        raise ValueError("a value --env cannot set (nested)")
+        raise ValueError(f"a value {flag} cannot set (nested)")
 
     try:
         if isinstance(current, tuple):  # items like its first: a tuple of tuples is refused there, as nested
@@ -154,7 +191,7 @@ def _parsed(name: str, text: str, current: Any) -> Any:
             return tuple(scalar(item.strip(), like) for item in text.split(","))
         return scalar(text, current)
     except ValueError as err:
-        raise InputError(f"--env {name}={text}: expected a value like {current!r} ({err})") from None
+        raise InputError(f"{flag} {name}={text}: expected a value like {current!r} ({err})") from None
 
 
 def options_given(**values: Any) -> dict:

@@ -19,7 +19,17 @@ from sajax import dppo, io, parl, pretrain
 from sajax.baselines.demospeedup import DemoSpeedupConfig
 from sajax.baselines.speedtuning import SpeedTuningConfig
 from sajax.errors import InputError
-from sajax.experiment import Experiment, default_demo_file, demos_at, env_fields, has_robot, smoke_sized, with_env_config, with_physics
+from sajax.experiment import (
+    Experiment,
+    default_demo_file,
+    demos_at,
+    env_fields,
+    has_robot,
+    smoke_sized,
+    with_assignments,
+    with_env_config,
+    with_physics,
+)
 from sajax.policy import PolicySpec
 
 Method = Literal["speedaug", "noaccel", "accel", "demospeedup", "speedtuning"]
@@ -72,6 +82,10 @@ class Args:
     env: tuple[str, ...] = ()
     """env config fields to change, FIELD=VALUE (a tuple's items comma-separated), e.g. demo_hover=0,0: Can's
     demonstrator without its hold above the can (its own demo file)"""
+    dppo: tuple[str, ...] = ()
+    """DPPO config fields to change, FIELD=VALUE (after --num-envs and --actor-lr; a nested config's fields
+    dotted), e.g. steps_per_iter=24 critic_warmup_iters=2 loss.clip_max=0.02: the fields and the experiment's
+    values are in a run's config.json under dppo"""
     timestep: float | None = None
     """robot tasks: the physics timestep in s (default robosuite's 0.002; it must divide the 0.05 s control
     step, which stays); a coarser one is faster; its demos are made under it (their own demo file)"""
@@ -111,7 +125,8 @@ class Args:
                   (self.actor_lr is None or self.actor_lr > 0, f"--actor-lr must be > 0, got {self.actor_lr}"),
                   (len(set(self.method)) == len(self.method) and self.method, "--method: give each method once"),
                   (not (self.policy == "flow" and self.algo == "dppo"),
-                   "--policy flow needs --algo parl: DPPO fine-tunes a DDPM policy's denoising steps")]
+                   "--policy flow needs --algo parl: DPPO fine-tunes a DDPM policy's denoising steps"),
+                  (not (self.dppo and self.algo != "dppo"), "--dppo sets DPPO's config, which --algo parl does not use")]
         for ok, message in checks:
             if not ok:
                 raise InputError(message)
@@ -244,8 +259,9 @@ def resolve(experiment: Experiment, args: Args) -> RunConfig:
                                    kind=args.policy,
                                    finetuned_steps=args.finetuned_steps or experiment.policy.finetuned_steps),
         pretrain=dataclasses.replace(experiment.pretrain, steps=args.pretrain_steps or experiment.pretrain.steps),
-        dppo=dataclasses.replace(experiment.dppo, num_envs=args.num_envs or experiment.dppo.num_envs,
-                                 actor_lr=args.actor_lr or experiment.dppo.actor_lr),
+        dppo=with_assignments(dataclasses.replace(experiment.dppo, num_envs=args.num_envs or experiment.dppo.num_envs,
+                                                  actor_lr=args.actor_lr or experiment.dppo.actor_lr),
+                              args.dppo, "--dppo"),
         demospeedup=experiment.demospeedup, speedtuning=experiment.speedtuning,
         speedtuning_horizon=experiment.speedtuning_horizon, methods=tuple(args.method), seeds=args.seeds,
         vmax=args.vmax, v=args.v, iterations=args.iterations or experiment.iterations,

@@ -294,9 +294,31 @@ def test_env_option_sets_config_fields_typed_like_their_values():
             runconfig.resolve(can, runconfig.Args(env=(bad,)))
 
 
+def test_dppo_option_sets_dppo_config_fields_nested_ones_dotted():
+    """--dppo FIELD=VALUE changes the run's DPPO config (read as the field's type, after --num-envs); a bad
+    name, value, form or a config given a value is refused in one line."""
+    can = experiment.load("can")
+    config = runconfig.resolve(can, runconfig.Args(num_envs=256, dppo=(
+        "steps_per_iter=24", "critic_warmup_iters=2", "loss.clip_max=0.02", "loss.normalise_advantage=false")))
+    assert config.dppo == dataclasses.replace(
+        can.dppo, num_envs=256, steps_per_iter=24, critic_warmup_iters=2,
+        loss=dataclasses.replace(can.dppo.loss, clip_max=0.02, normalise_advantage=False))
+    assert isinstance(config.dppo.steps_per_iter, int)
+    assert runconfig.resolve(can, runconfig.Args(num_envs=256, dppo=("num_envs=128",))).dppo.num_envs == 128
+    for bad, message in (("steps_per_iter", "give FIELD=VALUE"), ("steps=24", "DPPOConfig has no field 'steps'"),
+                         ("loss.clip=1", "DPPOLossConfig has no field 'clip'"), ("gamma.x=1", "is a value"),
+                         ("loss=1", "set its fields instead"), ("steps_per_iter=2.5", "expected a value like"),
+                         ("loss.normalise_advantage=yes", "true or false"),
+                         ("minibatch_size=100000000", "exceeds")):
+        with pytest.raises(InputError, match=message):
+            runconfig.resolve(can, runconfig.Args(dppo=(bad,)))
+    with pytest.raises(InputError, match="--algo parl does not use"):
+        runconfig.resolve(experiment.load("maze"), runconfig.Args(algo="parl", dppo=("epochs=2",)))
+
+
 @pytest.mark.parametrize("name, flags", [("maze", {}), ("maze", {"algo": "parl", "policy": "flow"}), ("square", {"smoke": True}),
                                          ("lift", {"timestep": 0.005, "max_contact_points": 16, "vmax": 2.5}),
-                                         ("can", {"env": ("demo_hover=0,0",)})])
+                                         ("can", {"env": ("demo_hover=0,0",), "dppo": ("steps_per_iter=24", "loss.clip_max=0.02")})])
 def test_a_run_config_reads_back_as_it_was_written(tmp_path, name, flags):
     """config.json holds the whole run (env config included): what --resume reads back is what ran."""
     config = runconfig.resolve(experiment.load(name), runconfig.Args(out=str(tmp_path), **flags))
