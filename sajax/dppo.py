@@ -28,6 +28,9 @@ from sajax.networks import Critic
 from sajax.policy import PolicySpec
 from sajax.rollout import Transition, collect, counted, no_counts, train_metrics
 
+# the loss's knobs that make_finetune fills from the PolicySpec (the policy's, whatever DPPOConfig.loss holds)
+POLICY_LOSS_FIELDS = ("finetuned_steps", "exec_horizon", "min_std")
+
 
 @dataclasses.dataclass(frozen=True)
 class DPPOConfig:
@@ -71,8 +74,7 @@ def make_finetune(cfg: DPPOConfig, policy: PolicySpec, env: Env, norms: Normalis
     critic = Critic()
     schedule = policy.schedule
     num_minibatches = cfg.minibatches(policy.finetuned_steps)
-    loss_cfg = dataclasses.replace(cfg.loss, finetuned_steps=policy.finetuned_steps,
-                                   exec_horizon=policy.exec_horizon, min_std=policy.min_std)
+    loss_cfg = dataclasses.replace(cfg.loss, **{name: getattr(policy, name) for name in POLICY_LOSS_FIELDS})
     group = lambda lr: optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(lr))  # noqa: E731
     optimiser = optax.multi_transform({"actor": group(cfg.actor_lr), "critic": group(cfg.critic_lr)},
                                       {"actor": "actor", "critic": "critic"})

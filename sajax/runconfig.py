@@ -126,7 +126,10 @@ class Args:
                   (len(set(self.method)) == len(self.method) and self.method, "--method: give each method once"),
                   (not (self.policy == "flow" and self.algo == "dppo"),
                    "--policy flow needs --algo parl: DPPO fine-tunes a DDPM policy's denoising steps"),
-                  (not (self.dppo and self.algo != "dppo"), "--dppo sets DPPO's config, which --algo parl does not use")]
+                  (not (self.dppo and self.algo != "dppo"), "--dppo sets DPPO's config, which --algo parl does not use"),
+                  (not any(a.partition("=")[0] in {f"loss.{n}" for n in dppo.POLICY_LOSS_FIELDS} for a in self.dppo),
+                   f"--dppo: loss.{', loss.'.join(dppo.POLICY_LOSS_FIELDS)} come from the policy (--finetuned-steps "
+                   "sets the first)")]
         for ok, message in checks:
             if not ok:
                 raise InputError(message)

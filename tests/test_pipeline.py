@@ -309,7 +309,7 @@ def test_dppo_option_sets_dppo_config_fields_nested_ones_dotted():
                          ("loss.clip=1", "DPPOLossConfig has no field 'clip'"), ("gamma.x=1", "is a value"),
                          ("loss=1", "set its fields instead"), ("steps_per_iter=2.5", "expected a value like"),
                          ("loss.normalise_advantage=yes", "true or false"),
-                         ("minibatch_size=100000000", "exceeds")):
+                         ("minibatch_size=100000000", "exceeds"), ("loss.min_std=0.1", "come from the policy")):
         with pytest.raises(InputError, match=message):
             runconfig.resolve(can, runconfig.Args(dppo=(bad,)))
     with pytest.raises(InputError, match="--algo parl does not use"):
