@@ -15,7 +15,7 @@ import hashlib
 import importlib
 import json
 import os
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from envs.core import Env
 from envs.kitchen import Kitchen
@@ -137,13 +137,15 @@ def env_fields(experiment: Experiment, assignments: Sequence[str]) -> dict:
     return fields
 
 
-def with_assignments(cfg: Any, assignments: Sequence[str], flag: str) -> Any:
+def with_assignments(cfg: Any, assignments: Sequence[str], flag: str, fixed: Mapping[str, str] = {}) -> Any:
     """``cfg`` (a frozen dataclass) with ``flag``'s FIELD=VALUE assignments applied, each VALUE read like the
     field's value (as in ``env_fields``; ``true`` / ``false`` for a bool); FIELD may name a field of a nested
     config, e.g. ``loss.clip_max`` of a DPPOConfig. A name the config lacks is refused in one line, with the
-    names it has."""
+    names it has; so is a name in ``fixed`` (FIELD -> why it cannot be set here)."""
     for assignment in assignments:
         name, text = _split(assignment, flag, "steps_per_iter=24")
+        if name in fixed:
+            raise InputError(f"{flag} {name}: {fixed[name]}")
         cfg = _assigned(cfg, name.split("."), text, flag, name)
     return cfg
 

@@ -36,6 +36,10 @@ Method = Literal["speedaug", "noaccel", "accel", "demospeedup", "speedtuning"]
 
 EVAL_EVERY = 10  # iterations between evaluations where --eval-every is not given
 
+# --dppo's loss fields that dppo.make_finetune fills from the policy: set there, they would be ignored
+POLICY_FILLED = {f"loss.{name}": f"loss.{', loss.'.join(dppo.POLICY_LOSS_FIELDS)} come from the policy "
+                 "(--finetuned-steps sets the first)" for name in dppo.POLICY_LOSS_FIELDS}
+
 
 @dataclasses.dataclass(frozen=True)
 class Args:
@@ -126,10 +130,7 @@ class Args:
                   (len(set(self.method)) == len(self.method) and self.method, "--method: give each method once"),
                   (not (self.policy == "flow" and self.algo == "dppo"),
                    "--policy flow needs --algo parl: DPPO fine-tunes a DDPM policy's denoising steps"),
-                  (not (self.dppo and self.algo != "dppo"), "--dppo sets DPPO's config, which --algo parl does not use"),
-                  (not any(a.partition("=")[0] in {f"loss.{n}" for n in dppo.POLICY_LOSS_FIELDS} for a in self.dppo),
-                   f"--dppo: loss.{', loss.'.join(dppo.POLICY_LOSS_FIELDS)} come from the policy (--finetuned-steps "
-                   "sets the first)")]
+                  (not (self.dppo and self.algo != "dppo"), "--dppo sets DPPO's config, which --algo parl does not use")]
         for ok, message in checks:
             if not ok:
                 raise InputError(message)
@@ -264,7 +265,7 @@ def resolve(experiment: Experiment, args: Args) -> RunConfig:
         pretrain=dataclasses.replace(experiment.pretrain, steps=args.pretrain_steps or experiment.pretrain.steps),
         dppo=with_assignments(dataclasses.replace(experiment.dppo, num_envs=args.num_envs or experiment.dppo.num_envs,
                                                   actor_lr=args.actor_lr or experiment.dppo.actor_lr),
-                              args.dppo, "--dppo"),
+                              args.dppo, "--dppo", POLICY_FILLED),
         demospeedup=experiment.demospeedup, speedtuning=experiment.speedtuning,
         speedtuning_horizon=experiment.speedtuning_horizon, methods=tuple(args.method), seeds=args.seeds,
         vmax=args.vmax, v=args.v, iterations=args.iterations or experiment.iterations,
